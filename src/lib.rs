@@ -20,6 +20,7 @@ pub mod output;
 pub mod params;
 pub mod scenario;
 pub mod simulate;
+pub mod stability;
 pub mod system;
 pub mod track;
 pub mod wagon;

@@ -51,6 +51,15 @@ enum Command {
     Run(RunArgs),
     /// List the built-in cases.
     Cases,
+    /// Eigenvalues of the wagon linearised about its centred equilibrium on straight track at --speed, as CSV
+    /// `re,im,freq_hz,damping_ratio,label` on standard output, one row per eigenvalue (one of each conjugate
+    /// pair), least damped first. re, im in 1/s; label: the body group and coordinates that dominate the mode.
+    Eigen(EigenArgs),
+    /// Critical speed: `linear` (default) = the lowest speed at which an eigenvalue's damping crosses zero
+    /// (bracketed on a speed grid, bisection to 0.01 m/s); `nonlinear` = simulation over the sinusoidal
+    /// alignment of the paper's Fig. 21 then perfect track, at increasing speeds until the leading wheelset's
+    /// oscillation does not decay, refined by bisection. Writes critical_speed.json (and plots) into --out.
+    CriticalSpeed(CriticalArgs),
     /// Equivalent conicity (EN 15302, linear regression method) against amplitude, as CSV
     /// `amplitude_mm,tan_gamma_e`, from a Delta-r file (--delta-r) or from profiles (--wheel, --rail).
     Conicity(ConicityArgs),
@@ -72,6 +81,57 @@ struct RunArgs {
     /// steps between Jacobian evaluations of the integrator (default 20)
     #[arg(long)]
     jac_age: Option<usize>,
+}
+
+#[derive(clap::Args)]
+struct LinearArgs {
+    /// adapters in the linear model: `stuck` (stick spring and damper) or `sliding` (equivalent damping)
+    #[arg(long, default_value = "stuck")]
+    adapters: threepiece::stability::ElementState,
+    /// wedge faces in the linear model: `stuck` or `sliding`
+    #[arg(long, default_value = "stuck")]
+    wedges: threepiece::stability::ElementState,
+    /// sliding velocity amplitude (m/s) for the equivalent damping 4 mu_k N / (pi v) of sliding elements
+    #[arg(long, default_value_t = 0.05)]
+    sliding_velocity: f64,
+    /// which of the scenario's adapter friction pairs (0 = the first)
+    #[arg(long, default_value_t = 0)]
+    pair: usize,
+}
+
+#[derive(clap::Args)]
+struct EigenArgs {
+    /// built-in case name (`threepiece cases`) or scenario file (TOML): its vehicle and friction
+    case: String,
+    /// forward speed (m/s)
+    #[arg(long)]
+    speed: f64,
+    #[command(flatten)]
+    linear: LinearArgs,
+}
+
+#[derive(clap::Args)]
+struct CriticalArgs {
+    /// built-in case name or scenario file (TOML)
+    case: String,
+    /// `linear` (eigenvalues) or `nonlinear` (simulation)
+    #[arg(long, default_value = "linear")]
+    method: String,
+    /// output folder
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// speed range searched (m/s): lowest, highest, grid step
+    #[arg(long, default_value_t = 2.0)]
+    v_min: f64,
+    #[arg(long, default_value_t = 60.0)]
+    v_max: f64,
+    #[arg(long)]
+    v_step: Option<f64>,
+    /// bisection tolerance (m/s); default 0.01 (linear), 0.25 (nonlinear)
+    #[arg(long)]
+    tol: Option<f64>,
+    #[command(flatten)]
+    linear: LinearArgs,
 }
 
 #[derive(clap::Args)]
@@ -360,6 +420,85 @@ fn equilibrium_report(set: &str, out: &Path) -> Result<()> {
     Ok(())
 }
 
+fn wagon_linear(case: &str, l: &LinearArgs) -> Result<threepiece::stability::WagonLinear> {
+    use threepiece::scenario::Scenario;
+    use threepiece::simulate;
+    let sc = Scenario::load(case)?;
+    let pair = *sc.adapter_pairs.get(l.pair).ok_or_else(|| {
+        anyhow::anyhow!(
+            "--pair {}: case {} has {} adapter friction pair(s)",
+            l.pair,
+            sc.case,
+            sc.adapter_pairs.len()
+        )
+    })?;
+    let r0 = sc.params.get("wheelset.wheel_radius").unwrap_or(0.425);
+    let table = simulate::default_table(r0)?;
+    let settings = threepiece::stability::LinearSettings {
+        adapters: l.adapters,
+        wedges: l.wedges,
+        sliding_velocity_m_s: l.sliding_velocity,
+    };
+    Ok(threepiece::stability::WagonLinear::straight(
+        simulate::system_config(&sc, pair, &table),
+        settings,
+    )?)
+}
+
+fn eigen(a: &EigenArgs) -> Result<()> {
+    anyhow::ensure!(
+        a.speed.is_finite() && a.speed >= 0.0,
+        "--speed {}: expected a speed in m/s, zero or positive",
+        a.speed
+    );
+    let mut w = wagon_linear(&a.case, &a.linear)?;
+    let modes = w.modes(a.speed)?;
+    let mut so = std::io::stdout().lock();
+    writeln!(so, "re,im,freq_hz,damping_ratio,label")?;
+    for m in &modes {
+        writeln!(
+            so,
+            "{:.9e},{:.9e},{:.6},{:.6},{}",
+            m.eigenvalue.re, m.eigenvalue.im, m.freq_hz, m.damping_ratio, m.label
+        )?;
+    }
+    Ok(())
+}
+
+fn critical_speed(a: &CriticalArgs) -> Result<()> {
+    anyhow::ensure!(
+        a.v_min > 0.0 && a.v_max > a.v_min,
+        "--v-min {} --v-max {}: expected 0 < v-min < v-max (m/s)",
+        a.v_min,
+        a.v_max
+    );
+    match a.method.as_str() {
+        "linear" => {
+            let mut w = wagon_linear(&a.case, &a.linear)?;
+            let step = a.v_step.unwrap_or(1.0);
+            let tol = a.tol.unwrap_or(0.01);
+            let report = threepiece::stability::linear_study(&mut w, a.v_min, a.v_max, step, tol)?;
+            std::fs::create_dir_all(&a.out)?;
+            threepiece::stability::write_linear_study(&a.out, &a.case, &report)?;
+            log::info!(
+                "case {}: linear critical speed {} ({}), {} speeds, into {}",
+                a.case,
+                report
+                    .critical
+                    .critical_speed_m_s
+                    .map(|v| format!("{v:.2} m/s"))
+                    .unwrap_or_else(|| format!("none up to {} m/s", a.v_max)),
+                report.mode_label,
+                report.critical.speeds_tried.len(),
+                a.out.display()
+            );
+        }
+        "nonlinear" => anyhow::bail!("--method nonlinear: not built yet"),
+        m => anyhow::bail!("--method {m}: expected `linear` or `nonlinear`"),
+    }
+    Ok(())
+}
+
 /// Exit codes: 0 success, 1 a run that failed (bad input file, numerical failure), 2 bad command line (clap).
 fn run_case(a: &RunArgs) -> Result<()> {
     use threepiece::scenario::Scenario;
@@ -487,6 +626,8 @@ fn run(cli: Cli) -> Result<()> {
             }
         }
         Some(Command::ContactTable(a)) => contact_table(&a)?,
+        Some(Command::Eigen(a)) => eigen(&a)?,
+        Some(Command::CriticalSpeed(a)) => critical_speed(&a)?,
         Some(Command::Conicity(a)) => conicity(&a)?,
         Some(Command::Info { params }) => {
             let p = Params::builtin_or_file(&params)?;

@@ -20,6 +20,26 @@ pub fn line_plot_svg(
     y_label: &str,
     series: &[Series],
 ) -> Result<String, String> {
+    plot_svg(title, x_label, y_label, series, false)
+}
+
+/// As [`line_plot_svg`], with a dot per point instead of lines (root loci, sweeps).
+pub fn scatter_plot_svg(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<String, String> {
+    plot_svg(title, x_label, y_label, series, true)
+}
+
+fn plot_svg(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    dots: bool,
+) -> Result<String, String> {
     use plotters::prelude::*;
     let pts = series
         .iter()
@@ -72,13 +92,18 @@ pub fn line_plot_svg(
                 .cloned()
                 .filter(|p| p.0.is_finite() && p.1.is_finite())
                 .collect();
-            chart
-                .draw_series(LineSeries::new(pts, c.stroke_width(2)))
-                .map_err(e)?
-                .label(s.name)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
+            let drawn = if dots {
+                chart
+                    .draw_series(pts.into_iter().map(|p| Circle::new(p, 2, c.filled())))
+                    .map_err(e)?
+            } else {
+                chart
+                    .draw_series(LineSeries::new(pts, c.stroke_width(2)))
+                    .map_err(e)?
+            };
+            drawn.label(s.name).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+            });
         }
         chart
             .configure_series_labels()

@@ -96,65 +96,71 @@ pub(crate) fn parse_table(text: &str, file: &Path) -> Result<toml::Table, ParamE
         })
 }
 
-impl Params {
-    /// Parses a parameter file's text; `file` names it in error messages.
-    pub fn from_toml_str(text: &str, file: &Path) -> Result<Params, ParamError> {
-        let table = parse_table(text, file)?;
-        let infos = &gen::PARAMS;
-        // unknown fields first: a misspelt key then explains the "missing" one
-        for (sec, v) in &table {
-            let fields: Vec<String> = match v.as_table() {
-                Some(t) => t.keys().map(|k| format!("{sec}.{k}")).collect(),
-                None => vec![sec.clone()],
-            };
-            for field in fields {
-                if !infos.iter().any(|i| i.name == field) {
-                    let section = field.split('.').next().unwrap_or("");
-                    let mut known: Vec<&str> = infos
-                        .iter()
-                        .filter(|i| i.name.starts_with(&format!("{section}.")))
-                        .map(|i| i.name)
-                        .collect();
-                    if known.is_empty() {
-                        known = infos.iter().map(|i| i.name).collect();
-                    }
-                    return Err(ParamError::Unknown {
-                        file: file.to_path_buf(),
-                        field,
-                        known: known.join(", "),
-                    });
+/// Parses and validates a parameter file's text against a generated model's parameter list (`infos`): every
+/// field known, present, a number, within its constraint; `file` names it in the errors. Values in the order of
+/// `infos`, SI units.
+pub fn parse_values(text: &str, file: &Path, infos: &[ParamInfo]) -> Result<Vec<f64>, ParamError> {
+    let table = parse_table(text, file)?;
+    // unknown fields first: a misspelt key then explains the "missing" one
+    for (sec, v) in &table {
+        let fields: Vec<String> = match v.as_table() {
+            Some(t) => t.keys().map(|k| format!("{sec}.{k}")).collect(),
+            None => vec![sec.clone()],
+        };
+        for field in fields {
+            if !infos.iter().any(|i| i.name == field) {
+                let section = field.split('.').next().unwrap_or("");
+                let mut known: Vec<&str> = infos
+                    .iter()
+                    .filter(|i| i.name.starts_with(&format!("{section}.")))
+                    .map(|i| i.name)
+                    .collect();
+                if known.is_empty() {
+                    known = infos.iter().map(|i| i.name).collect();
                 }
+                return Err(ParamError::Unknown {
+                    file: file.to_path_buf(),
+                    field,
+                    known: known.join(", "),
+                });
             }
         }
-        let mut values = Vec::with_capacity(infos.len());
-        for info in infos.iter() {
-            let (sec, key) = info.name.split_once('.').unwrap_or(("", info.name));
-            let v = table
-                .get(sec)
-                .and_then(|s| s.get(key))
-                .ok_or_else(|| ParamError::Missing {
+    }
+    let mut values = Vec::with_capacity(infos.len());
+    for info in infos.iter() {
+        let (sec, key) = info.name.split_once('.').unwrap_or(("", info.name));
+        let v = table
+            .get(sec)
+            .and_then(|s| s.get(key))
+            .ok_or_else(|| ParamError::Missing {
+                file: file.to_path_buf(),
+                field: info.name.to_string(),
+                unit: info.unit,
+                description: info.description,
+            })?;
+        let x = match v {
+            toml::Value::Float(x) => *x,
+            toml::Value::Integer(i) => *i as f64,
+            other => {
+                return Err(ParamError::NotANumber {
                     file: file.to_path_buf(),
                     field: info.name.to_string(),
                     unit: info.unit,
-                    description: info.description,
-                })?;
-            let x = match v {
-                toml::Value::Float(x) => *x,
-                toml::Value::Integer(i) => *i as f64,
-                other => {
-                    return Err(ParamError::NotANumber {
-                        file: file.to_path_buf(),
-                        field: info.name.to_string(),
-                        unit: info.unit,
-                        found: other.to_string(),
-                    })
-                }
-            };
-            check(info, x, file)?;
-            values.push(x);
-        }
+                    found: other.to_string(),
+                })
+            }
+        };
+        check(info, x, file)?;
+        values.push(x);
+    }
+    Ok(values)
+}
+
+impl Params {
+    /// Parses a parameter file's text; `file` names it in error messages.
+    pub fn from_toml_str(text: &str, file: &Path) -> Result<Params, ParamError> {
         Ok(Params {
-            values,
+            values: parse_values(text, file, &gen::PARAMS)?,
             source: file.to_path_buf(),
         })
     }

@@ -103,22 +103,14 @@ pub fn default_table(r0: f64) -> Result<ContactTable, table::TableError> {
     )
 }
 
-/// Runs one variant (adapter friction pair) of a scenario; `distance` may shorten it. Returns the history and the
-/// summary; on a numerical failure the history so far and a summary with `error` set (and the error).
-pub fn run_variant(
-    sc: &Scenario,
-    pair: (f64, f64),
-    table: &ContactTable,
-    distance: f64,
-    opts: &Options,
-    progress: Option<&indicatif::ProgressBar>,
-) -> Result<(History, RunSummary), (History, RunSummary, RunError)> {
+/// The system of one variant (adapter friction pair) of a scenario.
+pub fn system_config(sc: &Scenario, pair: (f64, f64), table: &ContactTable) -> SystemConfig {
     let mut friction = sc.friction;
     if let FrictionLaw::Xia(x) = &mut friction.adapter {
         x.mu_static = pair.0;
         x.mu_kinetic = pair.1;
     }
-    let cfg = SystemConfig {
+    SystemConfig {
         params: sc.params.clone(),
         friction,
         table: table.clone(),
@@ -129,7 +121,20 @@ pub fn run_variant(
         speed: sc.speed,
         start: 0.0,
         contact_damping: CONTACT_DAMPING,
-    };
+    }
+}
+
+/// Runs one variant (adapter friction pair) of a scenario; `distance` may shorten it. Returns the history and the
+/// summary; on a numerical failure the history so far and a summary with `error` set (and the error).
+pub fn run_variant(
+    sc: &Scenario,
+    pair: (f64, f64),
+    table: &ContactTable,
+    distance: f64,
+    opts: &Options,
+    progress: Option<&indicatif::ProgressBar>,
+) -> Result<(History, RunSummary), (History, RunSummary, RunError)> {
+    let cfg = system_config(sc, pair, table);
     let layout = ElementLayout::new();
     let mut summary = RunSummary {
         case: sc.case.clone(),

@@ -76,8 +76,54 @@ pub struct Observed {
     pub carbody_lat_acc: f64,
 }
 
+/// How the linearisation (issue 6) treats each friction element: stuck (its stick spring and damper) or sliding
+/// (no stiffness, an equivalent viscous damping). Set in [`System::linear`], it replaces the element laws in
+/// [`System::jacobian`] and leaves the friction states out of the coupling (their columns and rows are zero).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearElements {
+    /// per adapter (layout order): stuck (true) or sliding
+    pub adapter_stuck: [bool; 8],
+    /// per wedge face (layout order): stuck or sliding
+    pub wedge_stuck: [bool; 8],
+    /// equivalent viscous damping of a sliding adapter / wedge face (N s/m)
+    pub adapter_sliding_damping: [f64; 8],
+    pub wedge_sliding_damping: [f64; 8],
+}
+
+/// The linearised element: stuck (k, c of the stick spring and damper) or sliding (equivalent damping only).
+fn linear_eval(
+    stuck: bool,
+    law: &crate::friction::FrictionLaw,
+    c_sliding: f64,
+) -> crate::friction::FrictionEval {
+    let id = nalgebra::Matrix2::identity();
+    let mut e = crate::friction::FrictionEval {
+        force: Vec2::zeros(),
+        z_dot: Vec2::zeros(),
+        mode: if stuck { Mode::Stick } else { Mode::Slip },
+        df_dd: nalgebra::Matrix2::zeros(),
+        df_dv: nalgebra::Matrix2::zeros(),
+        df_dz: nalgebra::Matrix2::zeros(),
+        df_dn: Vec2::zeros(),
+        dzdot_dd: nalgebra::Matrix2::zeros(),
+        dzdot_dv: nalgebra::Matrix2::zeros(),
+        dzdot_dz: nalgebra::Matrix2::zeros(),
+        dzdot_dn: Vec2::zeros(),
+    };
+    if stuck {
+        let (k, c) = law.stuck_stiffness_damping();
+        e.df_dd = k * id;
+        e.df_dv = c * id;
+    } else {
+        e.df_dv = c_sliding * id;
+    }
+    e
+}
+
 pub struct System {
     pub cfg: SystemConfig,
+    /// when set, [`System::jacobian`] linearises the friction elements this way instead of evaluating their laws
+    pub linear: Option<LinearElements>,
     wagon: Wagon,
     contact: WheelContact,
     layout: ElementLayout,
@@ -212,6 +258,7 @@ impl System {
         let (df_dq, df_dqd) = (wagon.new_df_dq(), wagon.new_df_dqd());
         let mut sys = System {
             cfg,
+            linear: None,
             wagon,
             contact,
             layout,
@@ -278,6 +325,11 @@ impl System {
     fn contact_table_at(&self, y: f64) -> Result<(f64, f64), TableError> {
         let i = self.cfg.table.interpolate(y)?;
         Ok((i.z.0, i.roll.0))
+    }
+
+    /// The diagonal mass matrix (kg, kg m^2), in the order of q.
+    pub fn mass_diag(&self) -> &[f64; N_DOF] {
+        self.wagon.mass_diag()
     }
 
     /// Track position of body j at time t (m).
@@ -518,8 +570,20 @@ impl System {
             let zc = Z0 + 2 * k;
             let z = Vec2::new(x[zc], x[zc + 1]);
             let n = self.e[a + comp::ADAPTER_NORMAL];
-            let ev = fr.adapter.eval(d, v, z, n);
-            let st = fr.clearance.eval(d, v);
+            let (ev, stop) = match &self.linear {
+                Some(l) => (
+                    linear_eval(
+                        l.adapter_stuck[k],
+                        &fr.adapter,
+                        l.adapter_sliding_damping[k],
+                    ),
+                    None,
+                ),
+                None => {
+                    let st = fr.clearance.eval(d, v);
+                    (fr.adapter.eval(d, v, z, n), Some((st.df_dd, st.df_dv)))
+                }
+            };
             friction_block(
                 jac,
                 &gd,
@@ -528,7 +592,7 @@ impl System {
                 Some(a + comp::ADAPTER_NORMAL),
                 zc,
                 &ev,
-                Some((st.df_dd, st.df_dv)),
+                stop,
             );
         }
         for k in 0..8 {
@@ -539,7 +603,10 @@ impl System {
             let v = Vec2::new(self.e_dot[rows[0]], self.e_dot[rows[1]]);
             let zc = Z0 + 16 + 2 * k;
             let z = Vec2::new(x[zc], x[zc + 1]);
-            let ev = fr.wedge.eval(front, d, v, z).friction;
+            let ev = match &self.linear {
+                Some(l) => linear_eval(l.wedge_stuck[k], &fr.wedge.law, l.wedge_sliding_damping[k]),
+                None => fr.wedge.eval(front, d, v, z).friction,
+            };
             // the wedges' normal force is constant: no normal-force row
             friction_block(jac, &gd, &m, rows, None, zc, &ev, None);
         }

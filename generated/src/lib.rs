@@ -2,6 +2,7 @@
 #![allow(clippy::all)]
 pub mod opcheck;
 pub mod wagon;
+pub mod wheelset;
 /// What a parameter value must satisfy.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Constraint {
@@ -86,7 +87,7 @@ impl FunctionInfo {
     }
 }
 /// Every generated function.
-pub static FUNCTIONS: [FunctionInfo; 7] = [
+pub static FUNCTIONS: [FunctionInfo; 10] = [
     crate::FunctionInfo {
         model: "opcheck",
         name: "ops",
@@ -149,6 +150,33 @@ pub static FUNCTIONS: [FunctionInfo; 7] = [
         n_work: wagon::energy::N_WORK,
         n_ops: wagon::energy::N_OPS,
         eval: wagon::energy::eval_dyn,
+    },
+    crate::FunctionInfo {
+        model: "wheelset",
+        name: "mass_matrix",
+        inputs: &wheelset::mass_matrix::INPUTS,
+        outputs: &wheelset::mass_matrix::OUTPUTS,
+        n_work: wheelset::mass_matrix::N_WORK,
+        n_ops: wheelset::mass_matrix::N_OPS,
+        eval: wheelset::mass_matrix::eval_dyn,
+    },
+    crate::FunctionInfo {
+        model: "wheelset",
+        name: "forces",
+        inputs: &wheelset::forces::INPUTS,
+        outputs: &wheelset::forces::OUTPUTS,
+        n_work: wheelset::forces::N_WORK,
+        n_ops: wheelset::forces::N_OPS,
+        eval: wheelset::forces::eval_dyn,
+    },
+    crate::FunctionInfo {
+        model: "wheelset",
+        name: "forces_jac",
+        inputs: &wheelset::forces_jac::INPUTS,
+        outputs: &wheelset::forces_jac::OUTPUTS,
+        n_work: wheelset::forces_jac::N_WORK,
+        n_ops: wheelset::forces_jac::N_OPS,
+        eval: wheelset::forces_jac::eval_dyn,
     },
 ];
 /// The generated function `model.name`, if there is one.

@@ -112,6 +112,16 @@ impl FrictionLaw {
         }
     }
 
+    /// Stiffness (N/m) and damping (N s/m) of the element while it is stuck: the linearised element. Kolsch's
+    /// element, smooth, is stiff by K0 + K1 at small amplitude.
+    pub fn stuck_stiffness_damping(&self) -> (f64, f64) {
+        match self {
+            FrictionLaw::Xia(x) => (x.stick_stiffness, x.stick_damping),
+            FrictionLaw::Vampire(x) => (x.stick_stiffness, x.stick_damping),
+            FrictionLaw::Kolsch(x) => (x.k0 + x.k1, 0.0),
+        }
+    }
+
     /// Friction coefficients (static, kinetic) of the law.
     pub fn coefficients(&self) -> (f64, f64) {
         match self {
