@@ -36,6 +36,7 @@ fn main() {
         stick_stiffness: 5e7,
         stick_damping: 0.0,
         dv_r: 1e-2,
+        slip_needs_load: false,
     });
     let vampire = FrictionLaw::Vampire(Vampire {
         mu: 0.3,

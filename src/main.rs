@@ -120,16 +120,20 @@ struct CriticalArgs {
     /// output folder
     #[arg(long, default_value = "out")]
     out: PathBuf,
-    /// speed range searched (m/s): lowest, highest, grid step
-    #[arg(long, default_value_t = 2.0)]
-    v_min: f64,
-    #[arg(long, default_value_t = 60.0)]
-    v_max: f64,
+    /// speed range searched (m/s): lowest, highest, grid step (default: the scenario's [stability] table, else
+    /// 2, 60 and 1 (linear) or 2 (nonlinear))
+    #[arg(long)]
+    v_min: Option<f64>,
+    #[arg(long)]
+    v_max: Option<f64>,
     #[arg(long)]
     v_step: Option<f64>,
-    /// bisection tolerance (m/s); default 0.01 (linear), 0.25 (nonlinear)
+    /// bracket tolerance (m/s); default 0.01 (linear), the scenario's (0.25) for nonlinear
     #[arg(long)]
     tol: Option<f64>,
+    /// nonlinear: also run the ramp-down procedure from --v-max down to --v-min for comparison
+    #[arg(long)]
+    ramp: bool,
     #[command(flatten)]
     linear: LinearArgs,
 }
@@ -466,18 +470,28 @@ fn eigen(a: &EigenArgs) -> Result<()> {
 }
 
 fn critical_speed(a: &CriticalArgs) -> Result<()> {
+    let mut sc = threepiece::scenario::Scenario::load(&a.case)?;
+    let st = &mut sc.stability;
+    st.v_min = a.v_min.unwrap_or(st.v_min);
+    st.v_max = a.v_max.unwrap_or(st.v_max);
     anyhow::ensure!(
-        a.v_min > 0.0 && a.v_max > a.v_min,
+        st.v_min > 0.0 && st.v_max > st.v_min,
         "--v-min {} --v-max {}: expected 0 < v-min < v-max (m/s)",
-        a.v_min,
-        a.v_max
+        st.v_min,
+        st.v_max
     );
+    for (name, v) in [("--v-step", a.v_step), ("--tol", a.tol)] {
+        if let Some(v) = v {
+            anyhow::ensure!(v > 0.0, "{name} {v}: expected a positive value (m/s)");
+        }
+    }
     match a.method.as_str() {
         "linear" => {
             let mut w = wagon_linear(&a.case, &a.linear)?;
             let step = a.v_step.unwrap_or(1.0);
             let tol = a.tol.unwrap_or(0.01);
-            let report = threepiece::stability::linear_study(&mut w, a.v_min, a.v_max, step, tol)?;
+            let (v_min, v_max) = (st.v_min, st.v_max);
+            let report = threepiece::stability::linear_study(&mut w, v_min, v_max, step, tol)?;
             std::fs::create_dir_all(&a.out)?;
             threepiece::stability::write_linear_study(&a.out, &a.case, &report)?;
             log::info!(
@@ -487,15 +501,102 @@ fn critical_speed(a: &CriticalArgs) -> Result<()> {
                     .critical
                     .critical_speed_m_s
                     .map(|v| format!("{v:.2} m/s"))
-                    .unwrap_or_else(|| format!("none up to {} m/s", a.v_max)),
+                    .unwrap_or_else(|| format!("none up to {v_max} m/s")),
                 report.mode_label,
                 report.critical.speeds_tried.len(),
                 a.out.display()
             );
         }
-        "nonlinear" => anyhow::bail!("--method nonlinear: not built yet"),
+        "nonlinear" => {
+            st.v_step = a.v_step.unwrap_or(st.v_step);
+            st.tolerance = a.tol.unwrap_or(st.tolerance);
+            nonlinear_critical(&sc, a)?
+        }
         m => anyhow::bail!("--method {m}: expected `linear` or `nonlinear`"),
     }
+    Ok(())
+}
+
+fn nonlinear_critical(sc: &threepiece::scenario::Scenario, a: &CriticalArgs) -> Result<()> {
+    use threepiece::stability::nonlinear;
+    let opts = threepiece::integrate::Options::default().tighter(1e-3 / sc.rtol);
+    let r0 = sc.params.get("wheelset.wheel_radius").unwrap_or(0.425);
+    let table = threepiece::simulate::default_table(r0)?;
+    std::fs::create_dir_all(&a.out)?;
+    let st = sc.stability;
+    anyhow::ensure!(
+        2.0 * st.window < sc.distance,
+        "case {}: stability.window_m {} m: two windows must fit in distance_m {} m",
+        sc.case,
+        st.window,
+        sc.distance
+    );
+    let n_grid = threepiece::stability::speed_grid(st.v_min, st.v_max, st.v_step).len();
+    let mut variants = Vec::new();
+    for &pair in &sc.adapter_pairs {
+        let pb = indicatif::ProgressBar::new(n_grid as u64);
+        pb.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{msg} [{bar:40}] {pos}/{len} simulations ({elapsed})",
+            )
+            .unwrap(),
+        );
+        pb.set_message(format!(
+            "case {} adapters {}/{}: nonlinear critical speed",
+            sc.case, pair.0, pair.1
+        ));
+        let r = nonlinear::nonlinear_critical_speed(sc, pair, &table, &opts, Some(&pb));
+        pb.finish_and_clear();
+        log::info!(
+            "case {} {}/{}: nonlinear critical speed {} ({} simulations, {:.0} s wall)",
+            sc.case,
+            pair.0,
+            pair.1,
+            r.critical_speed_m_s
+                .map(|v| format!("{v:.2} m/s"))
+                .unwrap_or_else(|| format!("none up to {} m/s", st.v_max)),
+            r.simulations,
+            r.wall_time_s
+        );
+        let mut v = serde_json::to_value(&r)?;
+        if a.ramp {
+            let (rd, hist) = nonlinear::ramp_down(sc, pair, st.v_max, st.v_min, &table, &opts);
+            let dir = a.out.join(format!("ramp_mu_{}_{}", pair.0, pair.1));
+            std::fs::create_dir_all(&dir)?;
+            write_atomic(&dir.join("history.csv"), &hist.to_csv())?;
+            log::info!(
+                "case {} {}/{}: ramp-down {} -> {} m/s: hunting dies at {}",
+                sc.case,
+                pair.0,
+                pair.1,
+                st.v_max,
+                st.v_min,
+                rd.critical_speed_m_s
+                    .map(|v| format!("{v:.2} m/s"))
+                    .unwrap_or_else(|| "(not found)".into())
+            );
+            v["ramp_down"] = serde_json::to_value(&rd)?;
+        }
+        variants.push(v);
+    }
+    let mut top = variants[0].clone();
+    top["case"] = serde_json::json!(sc.case);
+    top["method"] = serde_json::json!("nonlinear");
+    top["stability"] = serde_json::to_value(st)?;
+    if variants.len() > 1 {
+        let c: Vec<Option<f64>> = variants
+            .iter()
+            .map(|v| v["critical_speed_m_s"].as_f64())
+            .collect();
+        if let (Some(a0), Some(Some(b))) = (c[0], c.last()) {
+            top["reduction_percent"] = serde_json::json!(100.0 * (a0 - b) / a0);
+        }
+        top["variants"] = serde_json::Value::Array(variants);
+    }
+    write_atomic(
+        &a.out.join("critical_speed.json"),
+        &serde_json::to_string_pretty(&top)?,
+    )?;
     Ok(())
 }
 
@@ -517,26 +618,67 @@ fn run_case(a: &RunArgs) -> Result<()> {
     let table = simulate::default_table(r0)?;
     let mut summaries = Vec::new();
     let mut failure = None;
-    for (k, &pair) in sc.adapter_pairs.iter().enumerate() {
-        let pb = indicatif::ProgressBar::new(distance as u64);
-        pb.set_style(
-            indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} m ({elapsed})")
-                .unwrap(),
-        );
-        pb.set_message(format!("case {} adapters {}/{}", sc.case, pair.0, pair.1));
-        let res = simulate::run_variant(&sc, pair, &table, distance, &opts, Some(&pb));
-        pb.finish_and_clear();
+    // variants: every friction pair at every speed; with more than one they run in parallel (rayon)
+    let variants: Vec<((f64, f64), f64)> = sc
+        .adapter_pairs
+        .iter()
+        .flat_map(|&p| sc.speeds.iter().map(move |&v| (p, v)))
+        .collect();
+    let multi = indicatif::MultiProgress::new();
+    let results: Vec<_> = {
+        use rayon::prelude::*;
+        variants
+            .par_iter()
+            .map(|&(pair, speed)| {
+                let pb = multi.add(indicatif::ProgressBar::new(distance as u64));
+                pb.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "{msg} [{bar:40}] {pos}/{len} m ({elapsed})",
+                    )
+                    .unwrap(),
+                );
+                pb.set_message(format!(
+                    "case {} adapters {}/{} at {speed} m/s",
+                    sc.case, pair.0, pair.1
+                ));
+                let res = simulate::run_variant_at(
+                    &sc,
+                    pair,
+                    speed,
+                    None,
+                    &table,
+                    distance,
+                    &opts,
+                    Some(&pb),
+                );
+                pb.finish_and_clear();
+                res
+            })
+            .collect()
+    };
+    let mut lines: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for (k, (res, &(pair, speed))) in results.into_iter().zip(&variants).enumerate() {
         let (hist, summary, err) = match res {
             Ok((h, s)) => (h, s, None),
             Err((h, s, e)) => (h, s, Some(e)),
         };
-        let dir = if sc.adapter_pairs.len() > 1 {
+        let dir = if sc.speeds.len() > 1 {
+            a.out.join(format!("mu_{}_{}_v{}", pair.0, pair.1, speed))
+        } else if sc.adapter_pairs.len() > 1 {
             a.out.join(format!("mu_{}_{}", pair.0, pair.1))
         } else {
             a.out.clone()
         };
+        if let (Some(sx), Some(y)) = (hist.column("s_m"), hist.column("wheelset_1_y_m")) {
+            lines.push((
+                format!("{}/{} at {speed} m/s", pair.0, pair.1),
+                sx.into_iter()
+                    .zip(y.into_iter().map(|v| 1e3 * v))
+                    .collect::<Vec<_>>(),
+            ));
+        }
         simulate::write_outputs(&dir, &hist, &summary)?;
-        if sc.adapter_pairs.len() > 1 && k == 0 {
+        if variants.len() > 1 && k == 0 {
             simulate::write_outputs(&a.out, &hist, &summary)?;
         }
         log::info!(
@@ -558,11 +700,32 @@ fn run_case(a: &RunArgs) -> Result<()> {
         );
         summaries.push(summary);
         if let Some(e) = err {
-            failure = Some(e);
-            break;
+            failure.get_or_insert(e);
         }
     }
-    if summaries.len() > 1 || sc.adapter_pairs.len() > 1 {
+    if variants.len() > 1 {
+        // the leading wheelset of every variant in one plot (the paper's Figs. 22-23 side by side)
+        let series: Vec<threepiece::output::Series> = lines
+            .iter()
+            .map(|(n, p)| threepiece::output::Series {
+                name: n,
+                points: p.clone(),
+            })
+            .collect();
+        let svg = threepiece::output::line_plot_svg(
+            &format!(
+                "case {}: lateral displacement of the leading wheelset",
+                sc.case
+            ),
+            "distance [m]",
+            "wheelset 1 lateral displacement [mm]",
+            &series,
+        )
+        .map_err(anyhow::Error::msg)?;
+        threepiece::output::write_plot(&a.out.join("wheelset_1_lateral_all_variants"), &svg)
+            .map_err(anyhow::Error::msg)?;
+    }
+    if summaries.len() > 1 || variants.len() > 1 {
         let mut top = serde_json::to_value(&summaries[0])?;
         top["variants"] = serde_json::to_value(&summaries)?;
         write_atomic(

@@ -58,6 +58,42 @@ pub struct Scenario {
     pub track: Track,
     pub irregularities: Irregularities,
     pub rtol: f64,
+    /// speeds at which `run` simulates every pair (m/s); the first is `speed`
+    pub speeds: Vec<f64>,
+    pub stability: StabilitySettings,
+}
+
+/// The critical-speed search of a scenario (`[stability]`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct StabilitySettings {
+    /// speed grid searched (m/s)
+    pub v_min: f64,
+    pub v_max: f64,
+    pub v_step: f64,
+    /// bracket width at which the nonlinear search stops (m/s)
+    pub tolerance: f64,
+    /// half peak-to-peak lateral displacement of the leading wheelset (m) above which, in the last window of a
+    /// run, the motion counts as hunting (when it is not decaying either)
+    pub hunting_amplitude: f64,
+    /// length of the two windows at the end of a run that are compared (m)
+    pub window: f64,
+    /// deceleration of the ramp-down procedure (m/s^2)
+    pub ramp_deceleration: f64,
+}
+
+impl Default for StabilitySettings {
+    fn default() -> Self {
+        StabilitySettings {
+            v_min: 2.0,
+            v_max: 60.0,
+            v_step: 2.0,
+            tolerance: 0.25,
+            // 1 mm: well above the millimetre-fraction offsets a friction-damped wheelset keeps after a kick
+            hunting_amplitude: 1e-3,
+            window: 50.0,
+            ramp_deceleration: 0.25,
+        }
+    }
 }
 
 /// Built-in cases: (name, description, TOML).
@@ -65,6 +101,7 @@ pub const BUILTIN: &[(&str, &str, &str)] = &[
     ("4.1", "straight track, sinusoidal cross-level, 20 m/s, adapter friction 0.4/0.3 and 0.25/0.2 (paper 4.1)", CASE_4_1),
     ("4.2", "straight track, FRA class 5 random irregularities, 1 km at 20 m/s, adapter friction 0.4/0.3 (paper 4.2)", CASE_4_2),
     ("4.3", "500 m curve, 100 mm cant, 60 m transitions, 20 m/s, adapter friction 0.4/0.3 (paper 4.3)", CASE_4_3),
+    ("4.4", "empty wagon over a sinusoidal alignment then perfect track, 23 and 26 m/s, adapter friction 0.4/0.3 and 0.25/0.2 (paper 4.4); `critical-speed 4.4 --method nonlinear` searches 16-34 m/s", CASE_4_4),
 ];
 
 /// Paper 4.1. The paper gives neither amplitude nor wavelength. Chosen after a sweep (README): 12 mm semi-amplitude
@@ -141,6 +178,39 @@ superelevation_mm = 0.0
 type = "none"
 "#;
 
+/// Paper 4.4: the empty wagon over "a sinusoidal alignment irregularity" (Fig. 21, whose amplitude and length the
+/// text does not give), then perfect track. Chosen: one full wave of 20 m wavelength and 5 mm semi-amplitude from
+/// 20 m (a lateral kink that brings the wheelsets near flange contact at these speeds), then 280 m of perfect
+/// track, long enough for two 50 m windows after the transient. `run` simulates both pairs at the paper's two
+/// speeds, 23 and 26 m/s (Figs. 22-23); `critical-speed --method nonlinear` searches 16-34 m/s in 2 m/s steps,
+/// refined to 0.25 m/s.
+const CASE_4_4: &str = r#"
+case = "4.4"
+vehicle = "empty"
+speed_m_s = 23.0
+speeds_m_s = [23.0, 26.0]
+distance_m = 300.0
+output_interval_m = 0.25
+[friction]
+adapter = [[0.4, 0.3], [0.25, 0.2]]
+wheel_rail = 0.3
+[irregularity]
+type = "sinusoidal"
+component = "alignment"
+amplitude_mm = 5.0
+wavelength_m = 20.0
+start_m = 20.0
+cycles = 1
+[stability]
+v_min_m_s = 16.0
+v_max_m_s = 34.0
+v_step_m_s = 2.0
+tolerance_m_s = 0.25
+hunting_amplitude_mm = 1.0
+window_m = 50.0
+ramp_deceleration_m_s2 = 0.25
+"#;
+
 impl Scenario {
     /// A built-in case by name, or a scenario file.
     pub fn load(name_or_file: &str) -> Result<Scenario, ScenarioError> {
@@ -182,6 +252,8 @@ impl Scenario {
             "track",
             "irregularity",
             "integrator",
+            "speeds_m_s",
+            "stability",
         ];
         if let Some(k) = t.keys().find(|k| !known.contains(&k.as_str())) {
             return Err(ParamError::Unknown {
@@ -428,7 +500,81 @@ impl Scenario {
             })?;
             r.finish()?;
         }
+        // speeds at which `run` simulates every friction pair (default: speed_m_s alone)
+        let mut speeds = vec![speed];
+        if let Some(v) = t.get("speeds_m_s") {
+            let list = v
+                .as_array()
+                .ok_or_else(|| inv("speeds_m_s: expected a list of speeds (m/s)".into()))?;
+            speeds.clear();
+            for x in list {
+                match x.as_float().or(x.as_integer().map(|i| i as f64)) {
+                    Some(v) if v > 0.0 && v.is_finite() => speeds.push(v),
+                    _ => {
+                        return Err(inv(format!(
+                            "speeds_m_s: `{x}` is not a speed greater than zero (m/s)"
+                        )))
+                    }
+                }
+            }
+            if speeds.is_empty() {
+                return Err(inv("speeds_m_s: expected at least one speed".into()));
+            }
+        }
+        let mut stability = StabilitySettings::default();
+        if let Some(st) = t.get("stability").and_then(|v| v.as_table()) {
+            let mut r = TableReader::new(file, "stability", st);
+            let d = StabilitySettings::default();
+            stability.v_min = r.number_or(
+                "v_min_m_s",
+                d.v_min,
+                "m/s",
+                "a speed greater than zero",
+                pos,
+            )?;
+            stability.v_max = r.number_or(
+                "v_max_m_s",
+                d.v_max,
+                "m/s",
+                "a speed greater than v_min_m_s",
+                |x| x > stability.v_min,
+            )?;
+            stability.v_step = r.number_or(
+                "v_step_m_s",
+                d.v_step,
+                "m/s",
+                "a step greater than zero",
+                pos,
+            )?;
+            stability.tolerance = r.number_or(
+                "tolerance_m_s",
+                d.tolerance,
+                "m/s",
+                "a tolerance greater than zero",
+                pos,
+            )?;
+            stability.hunting_amplitude = 1e-3
+                * r.number_or(
+                    "hunting_amplitude_mm",
+                    1e3 * d.hunting_amplitude,
+                    "mm",
+                    "an amplitude greater than zero",
+                    pos,
+                )?;
+            stability.window =
+                r.number_or("window_m", d.window, "m", "a length greater than zero", pos)?;
+            stability.ramp_deceleration = r.number_or(
+                "ramp_deceleration_m_s2",
+                d.ramp_deceleration,
+                "m/s^2",
+                "a deceleration greater than zero",
+                pos,
+            )?;
+            r.finish()?;
+        }
         Ok(Scenario {
+            speeds,
+            stability,
             case,
             description,
             params,

@@ -134,13 +134,30 @@ pub fn run_variant(
     opts: &Options,
     progress: Option<&indicatif::ProgressBar>,
 ) -> Result<(History, RunSummary), (History, RunSummary, RunError)> {
-    let cfg = system_config(sc, pair, table);
+    run_variant_at(sc, pair, sc.speed, None, table, distance, opts, progress)
+}
+
+/// As [`run_variant`] at `speed` (m/s) instead of the scenario's, optionally decelerating along `ramp` (then
+/// the run ends at `distance` or when the ramp reaches its final speed, whichever comes first).
+#[allow(clippy::too_many_arguments)]
+pub fn run_variant_at(
+    sc: &Scenario,
+    pair: (f64, f64),
+    speed: f64,
+    ramp: Option<crate::system::Ramp>,
+    table: &ContactTable,
+    distance: f64,
+    opts: &Options,
+    progress: Option<&indicatif::ProgressBar>,
+) -> Result<(History, RunSummary), (History, RunSummary, RunError)> {
+    let mut cfg = system_config(sc, pair, table);
+    cfg.speed = speed;
     let layout = ElementLayout::new();
     let mut summary = RunSummary {
         case: sc.case.clone(),
         adapter_mu_static: pair.0,
         adapter_mu_kinetic: pair.1,
-        speed_m_s: sc.speed,
+        speed_m_s: speed,
         distance_m: distance,
         wall_time_s: 0.0,
         steps: 0,
@@ -161,13 +178,14 @@ pub fn run_variant(
             return Err((hist, summary, e.into()));
         }
     };
+    sys.ramp = ramp;
     let names: Vec<String> = layout
         .adapter_names()
         .iter()
         .map(|s| s.to_string())
         .collect();
     let wheels: Vec<String> = layout.wheel_names().iter().map(|s| s.to_string()).collect();
-    let mut header = vec!["t_s".to_string(), "s_m".into()];
+    let mut header = vec!["t_s".to_string(), "s_m".into(), "speed_m_s".into()];
     for n in &names {
         for c in [
             "flong_N",
@@ -196,13 +214,36 @@ pub fn run_variant(
     let ws_y: Vec<usize> = (1..=4)
         .map(|w| crate::layout::dof_index(&format!("wheelset_{w}"), crate::layout::Dof::Y).unwrap())
         .collect();
-    let duration = distance / sc.speed;
-    let dt_out = sc.output_interval / sc.speed;
+    let duration = match ramp {
+        None => distance / speed,
+        Some(r) => {
+            // the time at which the decelerating frame has covered `distance`, or the ramp's end
+            let t_end = (speed - r.final_speed).max(0.0) / r.deceleration;
+            let s_end = speed * t_end - 0.5 * r.deceleration * t_end * t_end;
+            if s_end >= distance {
+                let disc = (speed * speed - 2.0 * r.deceleration * distance).max(0.0);
+                (speed - disc.sqrt()) / r.deceleration
+            } else {
+                t_end
+            }
+        }
+    };
+    if let Some(r) = ramp {
+        summary.distance_m = sys.distance(duration) - sys.distance(0.0);
+        log::debug!(
+            "ramp {} -> {} m/s over {:.1} m",
+            speed,
+            r.final_speed,
+            summary.distance_m
+        );
+    }
+    let dt_out = sc.output_interval / speed;
     let res = integrate::integrate(&mut sys, &mut x, 0.0, duration, dt_out, opts, |t, x, s| {
         let o = &s.observed;
         let mut row = Vec::with_capacity(hist.header.len());
         row.push(t);
         row.push(s.distance(t));
+        row.push(s.speed_at(t));
         for k in 0..8 {
             let f = o.adapter_force[k];
             let n = o.adapter_normal[k];

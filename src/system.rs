@@ -120,8 +120,20 @@ fn linear_eval(
     e
 }
 
+/// A speed ramp: the frame decelerates at a constant rate from `cfg.speed` down to `final_speed` (the ramp-down
+/// procedure of the nonlinear critical speed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ramp {
+    /// m/s^2, positive
+    pub deceleration: f64,
+    /// m/s
+    pub final_speed: f64,
+}
+
 pub struct System {
     pub cfg: SystemConfig,
+    /// when set, the speed falls along this ramp
+    pub ramp: Option<Ramp>,
     /// when set, [`System::jacobian`] linearises the friction elements this way instead of evaluating their laws
     pub linear: Option<LinearElements>,
     wagon: Wagon,
@@ -259,6 +271,7 @@ impl System {
         let mut sys = System {
             cfg,
             linear: None,
+            ramp: None,
             wagon,
             contact,
             layout,
@@ -332,9 +345,32 @@ impl System {
         self.wagon.mass_diag()
     }
 
+    /// Forward speed at time t (m/s): `cfg.speed`, or on a [`Ramp`] falling from it at a constant rate.
+    #[inline]
+    pub fn speed_at(&self, t: f64) -> f64 {
+        match &self.ramp {
+            None => self.cfg.speed,
+            Some(r) => (self.cfg.speed - r.deceleration * t).max(r.final_speed),
+        }
+    }
+
+    /// Distance travelled by the moving frame since t = 0 (m).
+    #[inline]
+    fn travelled(&self, t: f64) -> f64 {
+        match &self.ramp {
+            None => self.cfg.speed * t,
+            Some(r) => {
+                let v0 = self.cfg.speed;
+                let t_end = ((v0 - r.final_speed) / r.deceleration).max(0.0);
+                let te = t.min(t_end);
+                v0 * te - 0.5 * r.deceleration * te * te + (t - te).max(0.0) * r.final_speed
+            }
+        }
+    }
+
     /// Track position of body j at time t (m).
     pub fn station(&self, j: usize, t: f64) -> f64 {
-        self.cfg.start + self.cfg.speed * t + self.stations[j]
+        self.cfg.start + self.travelled(t) + self.stations[j]
     }
 
     /// Track position of the car body centre (m).
@@ -396,7 +432,7 @@ impl System {
                 y: y_rel,
                 static_load: self.static_load[w],
                 penetration: pen,
-                speed: self.cfg.speed,
+                speed: self.speed_at(t),
                 r0,
                 vx: self.e_dot[base + comp::WHEEL_CX],
                 vy: self.e_dot[base + comp::WHEEL_CY],
@@ -458,11 +494,21 @@ impl System {
         let q: &[f64; N_DOF] = x[..N_DOF].try_into().unwrap();
         let qd: &[f64; N_DOF] = x[N_DOF..2 * N_DOF].try_into().unwrap();
         let ti = self.track_inputs(t);
-        self.wagon.forces(q, qd, &ti, self.cfg.speed, &mut self.f);
+        let speed = self.speed_at(t);
+        self.wagon.forces(q, qd, &ti, speed, &mut self.f);
         self.wagon
             .elements(q, qd, &ti, &mut self.e, &mut self.e_dot);
         self.wagon.elements_jac(q, &ti, &mut self.g);
         let mut gen = self.f;
+        if let Some(r) = &self.ramp {
+            if speed > r.final_speed {
+                // the decelerating frame: every body feels its mass times the deceleration forwards
+                let m = self.wagon.mass_diag();
+                for b in 0..11 {
+                    gen[6 * b] += m[6 * b] * r.deceleration;
+                }
+            }
+        }
         // element forces, collected per element row, then -G' f
         let mut fe = [0.0; N_ELEMENTS];
         let fr = self.cfg.friction;
@@ -520,9 +566,8 @@ impl System {
             // what an accelerometer on the car body reads laterally in the track plane: the suspension's force over
             // the mass, i.e. the relative acceleration plus the centrifugal and gravity terms of the canted frame
             let (kappa, cant) = (ti.0[0], ti.0[1]);
-            self.observed.carbody_lat_acc = xdot[N_DOF + 1]
-                + self.cfg.speed * self.cfg.speed * kappa * cant.cos()
-                + crate::GRAVITY * cant.sin();
+            self.observed.carbody_lat_acc =
+                xdot[N_DOF + 1] + speed * speed * kappa * cant.cos() + crate::GRAVITY * cant.sin();
         }
         Ok(())
     }
@@ -543,7 +588,7 @@ impl System {
             &q,
             &qd,
             &ti,
-            self.cfg.speed,
+            self.speed_at(t),
             &mut self.df_dq,
             &mut self.df_dqd,
         );

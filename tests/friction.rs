@@ -19,6 +19,7 @@ fn xia(k: f64) -> Xia {
         stick_stiffness: k,
         stick_damping: 0.0,
         dv_r: 1e-3,
+        slip_needs_load: false,
     }
 }
 
@@ -265,6 +266,7 @@ fn two_dof_stick_slip_follows_the_exact_solution() {
             stick_stiffness: k,
             stick_damping: 0.4 * (k * m_red).sqrt(),
             dv_r: 2.0 * df_dt / k,
+            slip_needs_load: false,
         });
         let h = (0.05 / w_s).min(2e-5);
         let out = simulate(&sys, &law, t_end, h);
@@ -485,6 +487,7 @@ fn equal_coefficients_agree_with_the_vampire_element() {
         stick_stiffness: k,
         stick_damping: 0.0,
         dv_r: 1e-4,
+        slip_needs_load: false,
     });
     let b = FrictionLaw::Vampire(Vampire {
         mu,
@@ -759,10 +762,27 @@ fn no_normal_force_no_friction_force() {
 // wedges, clearances, parameters
 // ---------------------------------------------------------------------------------------------------------
 
+/// The wedge (stick spring k_s in series with a Coulomb slider, a Jenkins element) under a vertical stroke of
+/// amplitude A: eq. 9 as printed jumps to the kinetic force as soon as the velocity exceeds dv_r (a rectangle of
+/// area 4 mu N A per cycle); with the elastic guard the spring first unloads and reloads over 2 mu N / k_s after
+/// each reversal (a parallelogram): exactly 4 F (A - F / k_s) per cycle, F = mu N (the Jenkins element's loop).
 #[test]
 fn wedge_under_vertical_oscillation_gives_a_rectangular_loop() {
+    for guard in [false, true] {
+        wedge_loop(guard);
+    }
+}
+
+fn wedge_loop(guard: bool) {
     let p = FrictionParams::builtin();
-    let wedge: Wedge = p.wedge;
+    let mut wedge: Wedge = p.wedge;
+    let k_s = match &mut wedge.law {
+        FrictionLaw::Xia(x) => {
+            x.slip_needs_load = guard;
+            x.stick_stiffness
+        }
+        _ => panic!("the wedges use the paper's element"),
+    };
     let n0 = 20e3; // paper: static load on the wedge friction surface
     assert_eq!(wedge.normal_force, n0);
     let level = 0.4 * n0; // paper: wedge friction coefficient 0.4 -> 8 kN
@@ -786,7 +806,7 @@ fn wedge_under_vertical_oscillation_gives_a_rectangular_loop() {
             work += e.force[2] * vz * h;
             max_f = max_f.max(e.force[2].abs());
             // away from the stroke ends the force sits on the friction level (the loop's flat sides)
-            if (w * t).cos().abs() > 0.2 {
+            if (w * t).cos().abs() > 0.3 {
                 in_band.1 += 1;
                 if (e.force[2].abs() - level).abs() <= 1e-6 * level && e.force[2] * vz > 0.0 {
                     in_band.0 += 1;
@@ -796,11 +816,16 @@ fn wedge_under_vertical_oscillation_gives_a_rectangular_loop() {
         z += h * e.friction.z_dot;
         t += h;
     }
-    // area of the rectangle: 2 cycles of 4 mu N_0 A
-    let rect = 2.0 * 4.0 * level * amp;
+    // 2 cycles: the rectangle 4 mu N_0 A (eq. 9), the Jenkins parallelogram 4 F (A - F / k_s) (guard)
+    let rect = if guard {
+        2.0 * 4.0 * level * (amp - level / k_s)
+    } else {
+        2.0 * 4.0 * level * amp
+    };
+    let tol = if guard { 0.002 } else { 0.01 };
     assert!(
-        (work - rect).abs() <= 0.01 * rect,
-        "dissipated {work:e} J, rectangle {rect:e} J"
+        (work - rect).abs() <= tol * rect,
+        "guard {guard}: dissipated {work:e} J, loop area {rect:e} J"
     );
     assert!(max_f <= level * (1.0 + 1e-9));
     assert_eq!(in_band.0, in_band.1, "flat sides of the loop at +-mu N_0");
@@ -895,4 +920,40 @@ fn friction_parameters_are_validated() {
             "{field}: {err}"
         );
     }
+}
+
+/// The elastic guard: a stuck element ringing elastically faster than dv_r (stick force below mu_k N) stays stuck
+/// with it, where eq. 9 as printed switches to the full kinetic force along the velocity; once the spring carries
+/// the kinetic force the two agree.
+#[test]
+fn the_elastic_guard_keeps_fast_elastic_motion_stuck() {
+    let plain = xia(5e7);
+    let guarded = Xia {
+        slip_needs_load: true,
+        ..plain
+    };
+    let n = 10e3;
+    let z = V2::zeros();
+    // 0.01 mm deflection (500 N) moving at 5 x dv_r: elastic vibration
+    let (d, v) = (V2::new(1e-5, 0.0), V2::new(0.0, 5.0 * plain.dv_r));
+    let e0 = plain.eval(d, v, z, n);
+    let e1 = guarded.eval(d, v, z, n);
+    assert_eq!(e0.mode, Mode::Slip);
+    assert!(
+        (e0.force.norm() - plain.mu_kinetic * n).abs() < 1e-9,
+        "eq. 9: the kinetic force"
+    );
+    assert_eq!(e1.mode, Mode::Stick);
+    assert!(
+        (e1.force - (5e7 * d + plain.stick_damping * v)).norm() < 1e-9,
+        "guard: the stick force"
+    );
+    assert_eq!(e1.z_dot, V2::zeros());
+    // deflected to the kinetic force and moving: both slide with the same force and state rate
+    let d = V2::new(1.01 * plain.mu_kinetic * n / 5e7, 0.0);
+    let v = V2::new(5.0 * plain.dv_r, 0.0);
+    let (a, b) = (plain.eval(d, v, z, n), guarded.eval(d, v, z, n));
+    assert_eq!(a.mode, Mode::Slip);
+    assert_eq!(b.mode, Mode::Slip);
+    assert!((a.force - b.force).norm() < 1e-12 && (a.z_dot - b.z_dot).norm() < 1e-12);
 }

@@ -245,6 +245,7 @@ fn free_vibration_conserves_energy_without_damping() {
         "nest.cz",
         "side_bearer.cz",
         "adapter.cz",
+        "towing.cx",
     ] {
         params.set(name, 0.0).unwrap();
     }

@@ -108,12 +108,36 @@ fn steady_curving_meets_the_cant_deficiency_and_mirrors() {
             "wheelset {w}: {yl} vs {yr}"
         );
     }
-    let fl = tail_mean(&left.column("adapter_1R_flong_N").unwrap());
-    let fr = tail_mean(&right.column("adapter_1L_flong_N").unwrap());
-    assert!(
-        (fl - fr).abs() < 0.1 * fl.abs() + 200.0,
-        "adapter 1R (left curve) {fl} vs 1L (right curve) {fr}"
-    );
+    // the steady curving wheel forces: Y of the outer and inner leading wheels swap sides and change sign
+    for (wl, wr) in [
+        ("wheel_1R_Y_N", "wheel_1L_Y_N"),
+        ("wheel_1L_Y_N", "wheel_1R_Y_N"),
+    ] {
+        let (a, b) = (
+            tail_mean(&left.column(wl).unwrap()),
+            -tail_mean(&right.column(wr).unwrap()),
+        );
+        assert!(
+            (a - b).abs() < 0.1 * a.abs().max(b.abs()) + 200.0,
+            "{wl} {a} vs {wr} {b}"
+        );
+    }
+    // the stuck adapters' forces are statically indeterminate (they keep what the transition left in the stick
+    // springs) and the leading wheelset runs in flange contact with a small impact oscillation that amplifies the
+    // round-off between the two runs: their mirror agreement is judged against the scale that decides stick or
+    // slip, 2 % of the kinetic limit mu_k N (0.3 x 84 kN), on top of 10 %
+    let limit = 0.3 * 84e3;
+    for (al, ar, sign) in [
+        ("adapter_1R_flong_N", "adapter_1L_flong_N", 1.0),
+        ("adapter_1R_flat_N", "adapter_1L_flat_N", -1.0),
+    ] {
+        let fl = tail_mean(&left.column(al).unwrap());
+        let fr = sign * tail_mean(&right.column(ar).unwrap());
+        assert!(
+            (fl - fr).abs() < 0.1 * fl.abs().max(fr.abs()) + 0.02 * limit,
+            "{al} (left curve) {fl} vs {ar} (right curve) {fr}"
+        );
+    }
 }
 
 #[test]
@@ -149,7 +173,7 @@ fn default_tolerance_agrees_with_a_100_times_tighter_one() {
 #[test]
 fn every_built_in_case_runs_and_writes_its_outputs() {
     let root = std::env::temp_dir().join(format!("threepiece-cases-{}", std::process::id()));
-    for case in ["4.1", "4.2", "4.3"] {
+    for case in ["4.1", "4.2", "4.3", "4.4"] {
         let out = root.join(case);
         let st = Command::new(env!("CARGO_BIN_EXE_threepiece"))
             .args(["run", case, "--out"])
@@ -214,12 +238,36 @@ fn every_built_in_case_runs_and_writes_its_outputs() {
     )
     .unwrap();
     assert_eq!(s["variants"].as_array().unwrap().len(), 2);
+    // 4.4: both pairs at both speeds, and the leading wheelsets of all four in one plot (Figs. 22-23)
+    for d in ["mu_0.4_0.3_v26", "mu_0.25_0.2_v23"] {
+        assert!(
+            root.join("4.4")
+                .join(d)
+                .join("wheelset_lateral.svg")
+                .exists(),
+            "4.4/{d}"
+        );
+    }
+    assert!(root
+        .join("4.4")
+        .join("wheelset_1_lateral_all_variants.png")
+        .exists());
+    let s: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root.join("4.4").join("summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(s["variants"].as_array().unwrap().len(), 4);
     let o = Command::new(env!("CARGO_BIN_EXE_threepiece"))
         .arg("cases")
         .output()
         .unwrap();
     let text = String::from_utf8(o.stdout).unwrap();
-    assert!(text.contains("4.1") && text.contains("4.2") && text.contains("4.3"));
+    assert!(
+        text.contains("4.1")
+            && text.contains("4.2")
+            && text.contains("4.3")
+            && text.contains("4.4")
+    );
     let o = Command::new(env!("CARGO_BIN_EXE_threepiece"))
         .args(["run", "no-such-case", "--out"])
         .arg(root.join("x"))

@@ -198,3 +198,106 @@ fn wagon_modes_on_straight_track_are_either_lateral_or_vertical_and_stable_at_1_
         }
     }
 }
+
+#[test]
+fn eigen_and_critical_speed_commands_keep_their_contract() {
+    use std::process::Command;
+    let o = Command::new(env!("CARGO_BIN_EXE_threepiece"))
+        .args(["eigen", "4.1", "--speed", "20"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8(o.stdout).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next().unwrap(), "re,im,freq_hz,damping_ratio,label");
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.splitn(5, ',').collect()).collect();
+    // one row per eigenvalue, one of each conjugate pair: 132 states
+    let n: usize = rows
+        .iter()
+        .map(|r| {
+            if r[1].parse::<f64>().unwrap() > 0.0 {
+                2
+            } else {
+                1
+            }
+        })
+        .sum();
+    assert_eq!(n, 132);
+    for r in &rows {
+        let (re, im, f, z): (f64, f64, f64, f64) = (
+            r[0].parse().unwrap(),
+            r[1].parse().unwrap(),
+            r[2].parse().unwrap(),
+            r[3].parse().unwrap(),
+        );
+        assert!(im >= 0.0 && (f - im / (2.0 * std::f64::consts::PI)).abs() < 1e-5 * (1.0 + f));
+        let m = re.hypot(im);
+        if m > 1e-3 {
+            assert!((z + re / m).abs() < 1e-5, "damping ratio {z} of {re} {im}");
+        }
+        assert!(!r[4].is_empty(), "label");
+    }
+    let out = std::env::temp_dir().join(format!("threepiece-cs-{}", std::process::id()));
+    let st = Command::new(env!("CARGO_BIN_EXE_threepiece"))
+        .args([
+            "critical-speed",
+            "4.1",
+            "--method",
+            "linear",
+            "--v-min",
+            "10",
+            "--v-max",
+            "40",
+            "--out",
+        ])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("critical_speed.json")).unwrap())
+            .unwrap();
+    assert_eq!(j["method"], "linear");
+    let vc = j["critical_speed_m_s"]
+        .as_f64()
+        .expect("a critical speed in 10-40 m/s");
+    assert!(!j["mode_label"].as_str().unwrap().is_empty());
+    let tried: Vec<f64> = j["speeds_tried"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(tried.len() > 5 && tried.iter().any(|&v| (v - vc).abs() < 1e-12));
+    for f in [
+        "root_locus.csv",
+        "root_locus.svg",
+        "root_locus.png",
+        "damping_vs_speed.png",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    // bad input: an unknown method, a negative speed
+    let o = Command::new(env!("CARGO_BIN_EXE_threepiece"))
+        .args(["critical-speed", "4.1", "--method", "guess", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--method guess"));
+    let o = Command::new(env!("CARGO_BIN_EXE_threepiece"))
+        .args(["eigen", "4.1", "--speed=-3"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn the_wheelset_parameter_file_is_validated() {
+    let bad = "[wheelset]\nmass = -1.0\n";
+    let e = SingleWheelset::from_toml_str(bad, std::path::Path::new("ws.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("ws.toml") && e.contains("wheelset.mass"), "{e}");
+}

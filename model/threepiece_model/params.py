@@ -74,6 +74,9 @@ PARAMS = [
     # ---- friction wedges (geometry only: the friction law lives in the runtime) ----
     ("wedge.height", "m", "any", "height of the wedge / column friction surface centre above the rail top"),
     ("wedge.half_spacing_x", "m", "positive", "longitudinal distance of each wedge's column face from the bolster centre"),
+    # ---- the train: drawbar holding the car body at the frame's speed ----
+    ("towing.kx", "N/m", "nonnegative", "longitudinal stiffness from the moving frame to the car body (the drawbar)"),
+    ("towing.cx", "N s/m", "nonnegative", "longitudinal damping from the moving frame to the car body"),
 ]
 
 NAMES = [p[0] for p in PARAMS]

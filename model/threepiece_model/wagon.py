@@ -304,14 +304,18 @@ class Wagon:
             if kind != "wheelset":
                 continue
             c = self.coords(name)
-            R = self.rotation(name)
-            axle = ca.mtimes(R, ca.vertcat(0, 1, 0))
             for side, sgn in SIDES:
                 r_c = ca.vertcat(0, sgn * b0, -r0)
                 pc = self.point(name, r_c) - self.nominal_point(name, r_c)
-                pc = pc + c[4] * ca.cross(axle, ca.mtimes(R, r_c))
+                # the spin perturbation to first order with the nominal lever (-r0 along x): the spin angle drifts
+                # without bound (the wheelset creeps), so it must not multiply the roll/yaw dependence of the lever
+                pc = pc + c[4] * ca.vertcat(-r0, 0, 0)
                 self.wheel_elems.append(ca.vertcat(pc, c[1], c[2], c[3], c[5]))
                 self.wheel_names.append("wheel_%s%s" % (name.split("_")[1], side))
+
+        # the drawbar: the train holds the car body at the moving frame's speed (without it the creep losses of
+        # hunting and curving slow the wagon down relative to its frame, and the wheelsets' spin angles drift)
+        self.spring(self.coords("carbody")[0:1], [par("towing.kx")], [par("towing.cx")])
 
         # generalised forces: -grad(potential), viscous dampers, wheelset gyroscopic moments
         q, qd = self.q, self.qd

@@ -325,6 +325,18 @@ pub fn read_law(file: &Path, section: &str, t: &toml::Table) -> Result<FrictionL
                 stick_stiffness,
                 stick_damping,
                 dv_r: r.number("dv_r", "m/s", "a value greater than zero", positive)?,
+                slip_needs_load: match r.string_or("slip_test", "velocity")?.as_str() {
+                    "velocity" => false,
+                    "velocity_and_load" => true,
+                    other => {
+                        return Err(ParamError::NotANumber {
+                            file: file.to_path_buf(),
+                            field: format!("{section}.slip_test"),
+                            unit: "one of \"velocity\" (eq. 9), \"velocity_and_load\" (with the elastic guard)",
+                            found: format!("\"{other}\""),
+                        })
+                    }
+                },
             })
         }
         "vampire" => {

@@ -14,6 +14,14 @@
 //!   relaxation over a distance (not a time) keeps the element passive: the spring gains at most a quarter of the
 //!   work the kinetic force dissipates meanwhile.
 //!
+//! **Elastic guard** (`slip_needs_load`, an addition to eq. 9, on in the wagon's parameter file): the slip branch
+//! also needs the trial stick force to carry the kinetic force, `|f_t| >= mu_k N`. Eq. 9 tests the velocity alone,
+//! so a stuck element whose elastic vibration is faster than `dv_r` (a stiff stick spring ringing at 100 Hz with
+//! 0.02 mm amplitude moves at 13 mm/s) is switched to the full kinetic force in the direction of that velocity: a
+//! force jump from a few hundred newtons to `mu_k N` on every vibration cycle, which is not sliding and which
+//! chatters. With the guard, elastic motion stays on the stick branch; sliding (reached through the static limit,
+//! where `|f_t| = mu_s N >= mu_k N`) is unchanged.
+//!
 //! The VAMPIRE element has a single coefficient and no slip branch: its force is the stick force capped at the
 //! breakout force `mu N` (eq. 3).
 
@@ -35,6 +43,8 @@ pub struct Xia {
     pub stick_damping: f64,
     /// relative velocity dv_r (m/s) above which the element slides (eq. 9)
     pub dv_r: f64,
+    /// the elastic guard (module documentation): slip also needs |f_t| >= mu_k N. false = eq. 9 as printed
+    pub slip_needs_load: bool,
 }
 
 /// The VAMPIRE friction element (eqs. 1-3).
@@ -91,7 +101,9 @@ impl Xia {
         let n = n.max(0.0);
         let (k, c) = (self.stick_stiffness, self.stick_damping);
         let (w, s) = unit(v);
-        if s <= self.dv_r {
+        if s <= self.dv_r
+            || (self.slip_needs_load && (k * (d - z) + c * v).norm() < self.mu_kinetic * n)
+        {
             return stick_or_limit(k, c, self.mu_static, n, d, v, z);
         }
         let id = Mat2::identity();

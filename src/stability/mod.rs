@@ -13,6 +13,7 @@
 //! Eigenvalues: nalgebra's real Schur decomposition. Eigenvectors (only where asked): inverse iteration on
 //! `A - lambda I` with a complex LU, two steps, which for a simple eigenvalue converges to round-off.
 
+pub mod nonlinear;
 pub mod wheelset;
 
 use crate::contact::creep::CreepLaw;

@@ -189,7 +189,7 @@ pub const FUNCTIONS: [&str; 6] = [
 pub const GRAVITY: f64 = 9.81f64;
 pub const MODEL: &str = "wagon";
 /// The parameter vector `p`, in order: name (`section.key` of the TOML file), unit, constraint.
-pub const PARAMS: [crate::ParamInfo; 49] = [
+pub const PARAMS: [crate::ParamInfo; 51] = [
     crate::ParamInfo {
         name: "carbody.mass",
         unit: "kg",
@@ -484,8 +484,20 @@ pub const PARAMS: [crate::ParamInfo; 49] = [
         constraint: crate::Constraint::Positive,
         description: "longitudinal distance of each wedge's column face from the bolster centre",
     },
+    crate::ParamInfo {
+        name: "towing.kx",
+        unit: "N/m",
+        constraint: crate::Constraint::Nonnegative,
+        description: "longitudinal stiffness from the moving frame to the car body (the drawbar)",
+    },
+    crate::ParamInfo {
+        name: "towing.cx",
+        unit: "N s/m",
+        constraint: crate::Constraint::Nonnegative,
+        description: "longitudinal damping from the moving frame to the car body",
+    },
 ];
-pub const N_PARAMS: usize = 49;
+pub const N_PARAMS: usize = 51;
 pub const STATE_NAMES: [&str; 66] = [
     "carbody.x",
     "carbody.y",
