@@ -60,6 +60,10 @@ enum Command {
     /// alignment of the paper's Fig. 21 then perfect track, at increasing speeds until the leading wheelset's
     /// oscillation does not decay, refined by bisection. Writes critical_speed.json (and plots) into --out.
     CriticalSpeed(CriticalArgs),
+    /// Parameter study: the nonlinear critical speed (the procedure of `critical-speed --method nonlinear`) over a
+    /// grid of adapter friction pairs, for the empty and the loaded wagon, on the track of a case (default 4.4).
+    /// Writes parameter_study.csv, parameter_study.json and the plot parameter_study.svg/.png into --out.
+    ParameterStudy(StudyArgs),
     /// Equivalent conicity (EN 15302, linear regression method) against amplitude, as CSV
     /// `amplitude_mm,tan_gamma_e`, from a Delta-r file (--delta-r) or from profiles (--wheel, --rail).
     Conicity(ConicityArgs),
@@ -136,6 +140,22 @@ struct CriticalArgs {
     ramp: bool,
     #[command(flatten)]
     linear: LinearArgs,
+}
+
+#[derive(clap::Args)]
+struct StudyArgs {
+    /// the case whose track, irregularity and [stability] search are used
+    #[arg(long, default_value = "4.4")]
+    case: String,
+    /// adapter friction pairs static/kinetic, comma separated
+    #[arg(long, default_value = "0.5/0.4,0.4/0.3,0.3/0.25,0.25/0.2")]
+    pairs: String,
+    /// vehicles: built-in `empty`, `loaded` or parameter files, comma separated
+    #[arg(long, default_value = "empty,loaded")]
+    vehicles: String,
+    /// output folder
+    #[arg(long, default_value = "out/parameter_study")]
+    out: PathBuf,
 }
 
 #[derive(clap::Args)]
@@ -600,6 +620,112 @@ fn nonlinear_critical(sc: &threepiece::scenario::Scenario, a: &CriticalArgs) -> 
     Ok(())
 }
 
+fn parse_pairs(s: &str) -> Result<Vec<(f64, f64)>> {
+    s.split(',')
+        .map(|p| {
+            let (a, b) = p.trim().split_once('/').ok_or_else(|| {
+                anyhow::anyhow!("--pairs: `{p}` is not static/kinetic (e.g. 0.4/0.3)")
+            })?;
+            let (a, b): (f64, f64) = (a.trim().parse()?, b.trim().parse()?);
+            anyhow::ensure!(
+                (0.0..=1.0).contains(&a) && (0.0..=1.0).contains(&b) && a >= b,
+                "--pairs: `{p}`: expected coefficients in [0, 1] with static not below kinetic"
+            );
+            Ok((a, b))
+        })
+        .collect()
+}
+
+fn parameter_study(a: &StudyArgs) -> Result<()> {
+    use threepiece::output::{line_plot_svg, write_plot, Series};
+    use threepiece::stability::nonlinear;
+    let pairs = parse_pairs(&a.pairs)?;
+    let base = threepiece::scenario::Scenario::load(&a.case)?;
+    anyhow::ensure!(
+        2.0 * base.stability.window < base.distance,
+        "case {}: two stability windows must fit in its distance",
+        base.case
+    );
+    let opts = threepiece::integrate::Options::default().tighter(1e-3 / base.rtol);
+    std::fs::create_dir_all(&a.out)?;
+    let mut csv = String::from(
+        "vehicle,mu_static,mu_kinetic,critical_speed_m_s,highest_stable_m_s,simulations,wall_time_s\n",
+    );
+    let mut results = Vec::new();
+    let mut series = Vec::new();
+    let total = pairs.len() * a.vehicles.split(',').count();
+    let pb = indicatif::ProgressBar::new(total as u64);
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(
+            "parameter study [{bar:40}] {pos}/{len} searches ({elapsed})",
+        )
+        .unwrap(),
+    );
+    for vehicle in a.vehicles.split(',').map(str::trim) {
+        let mut sc = base.clone();
+        sc.params = Params::builtin_or_file(vehicle)?;
+        let r0 = sc.params.get("wheelset.wheel_radius").unwrap_or(0.425);
+        let table = threepiece::simulate::default_table(r0)?;
+        let mut pts = Vec::new();
+        for &pair in &pairs {
+            let r = nonlinear::nonlinear_critical_speed(&sc, pair, &table, &opts, None);
+            pb.inc(1);
+            let fmt = |v: Option<f64>| v.map(|v| format!("{v:.3}")).unwrap_or_default();
+            csv.push_str(&format!(
+                "{vehicle},{},{},{},{},{},{:.1}\n",
+                pair.0,
+                pair.1,
+                fmt(r.critical_speed_m_s),
+                fmt(r.highest_stable_m_s),
+                r.simulations,
+                r.wall_time_s
+            ));
+            log::info!(
+                "{vehicle} {}/{}: nonlinear critical speed {} ({} simulations)",
+                pair.0,
+                pair.1,
+                fmt(r.critical_speed_m_s),
+                r.simulations
+            );
+            if let Some(v) = r.critical_speed_m_s {
+                pts.push((pair.1, v));
+            }
+            let mut j = serde_json::to_value(&r)?;
+            j["vehicle"] = serde_json::json!(vehicle);
+            results.push(j);
+        }
+        series.push((vehicle.to_string(), pts));
+    }
+    pb.finish_and_clear();
+    write_atomic(&a.out.join("parameter_study.csv"), &csv)?;
+    write_atomic(
+        &a.out.join("parameter_study.json"),
+        &serde_json::to_string_pretty(&serde_json::json!({
+            "case": base.case, "stability": base.stability, "results": results}))?,
+    )?;
+    let s: Vec<Series> = series
+        .iter()
+        .map(|(n, p)| Series {
+            name: n,
+            points: p.clone(),
+        })
+        .collect();
+    if s.iter().any(|x| !x.points.is_empty()) {
+        let svg = line_plot_svg(
+            &format!(
+                "Nonlinear critical speed against adapter friction (case {} track)",
+                base.case
+            ),
+            "kinetic adapter friction coefficient (static as in the CSV)",
+            "critical speed [m/s]",
+            &s,
+        )
+        .map_err(anyhow::Error::msg)?;
+        write_plot(&a.out.join("parameter_study"), &svg).map_err(anyhow::Error::msg)?;
+    }
+    Ok(())
+}
+
 /// Exit codes: 0 success, 1 a run that failed (bad input file, numerical failure), 2 bad command line (clap).
 fn run_case(a: &RunArgs) -> Result<()> {
     use threepiece::scenario::Scenario;
@@ -790,6 +916,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Some(Command::ContactTable(a)) => contact_table(&a)?,
         Some(Command::Eigen(a)) => eigen(&a)?,
+        Some(Command::ParameterStudy(a)) => parameter_study(&a)?,
         Some(Command::CriticalSpeed(a)) => critical_speed(&a)?,
         Some(Command::Conicity(a)) => conicity(&a)?,
         Some(Command::Info { params }) => {

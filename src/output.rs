@@ -163,3 +163,56 @@ pub fn write_plot(stem: &Path, svg: &str) -> Result<(), String> {
     let png = svg_to_png(svg)?;
     write_atomic_bytes(&with(".png"), &png).map_err(|e| format!("{}: {e}", with(".png").display()))
 }
+
+/// Writes a table of f64 columns as Parquet (one row group, plain encoding, no compression; pandas and polars read
+/// it), through a temporary file and a rename. `header` names the columns, `rows` holds the values row by row.
+pub fn write_parquet_atomic(
+    path: &Path,
+    header: &[String],
+    rows: &[Vec<f64>],
+) -> Result<(), String> {
+    use parquet::data_type::DoubleType;
+    use parquet::file::properties::WriterProperties;
+    use parquet::file::writer::SerializedFileWriter;
+    use parquet::schema::types::Type;
+    use std::sync::Arc;
+    let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let fields: Vec<Arc<Type>> = header
+        .iter()
+        .map(|name| {
+            Type::primitive_type_builder(name, parquet::basic::Type::DOUBLE)
+                .with_repetition(parquet::basic::Repetition::REQUIRED)
+                .build()
+                .map(Arc::new)
+        })
+        .collect::<Result<_, _>>()
+        .map_err(|e| err(&e))?;
+    let schema = Arc::new(
+        Type::group_type_builder("history")
+            .with_fields(fields)
+            .build()
+            .map_err(|e| err(&e))?,
+    );
+    let tmp = path.with_extension("parquet.tmp");
+    let file = std::fs::File::create(&tmp).map_err(|e| err(&e))?;
+    let mut w =
+        SerializedFileWriter::new(file, schema, Arc::new(WriterProperties::builder().build()))
+            .map_err(|e| err(&e))?;
+    let mut rg = w.next_row_group().map_err(|e| err(&e))?;
+    let mut col = Vec::with_capacity(rows.len());
+    for j in 0..header.len() {
+        col.clear();
+        col.extend(rows.iter().map(|r| r.get(j).copied().unwrap_or(f64::NAN)));
+        let mut c = rg
+            .next_column()
+            .map_err(|e| err(&e))?
+            .ok_or_else(|| err(&"fewer columns than the header"))?;
+        c.typed::<DoubleType>()
+            .write_batch(&col, None, None)
+            .map_err(|e| err(&e))?;
+        c.close().map_err(|e| err(&e))?;
+    }
+    rg.close().map_err(|e| err(&e))?;
+    w.close().map_err(|e| err(&e))?;
+    std::fs::rename(&tmp, path).map_err(|e| err(&e))
+}

@@ -88,8 +88,9 @@ impl Default for StabilitySettings {
             v_max: 60.0,
             v_step: 2.0,
             tolerance: 0.25,
-            // 1 mm: well above the millimetre-fraction offsets a friction-damped wheelset keeps after a kick
-            hunting_amplitude: 1e-3,
+            // 4 mm: flange-to-flange hunting. Below it the default S1002/UIC60 1:40 pair sustains small limit
+            // cycles (1-3.6 mm in case 4.4) set by its contact jump at +-0.3 mm; flange-root contact starts at 5 mm
+            hunting_amplitude: 4e-3,
             window: 50.0,
             ramp_deceleration: 0.25,
         }
@@ -183,7 +184,8 @@ type = "none"
 /// 20 m (a lateral kink that brings the wheelsets near flange contact at these speeds), then 280 m of perfect
 /// track, long enough for two 50 m windows after the transient. `run` simulates both pairs at the paper's two
 /// speeds, 23 and 26 m/s (Figs. 22-23); `critical-speed --method nonlinear` searches 16-34 m/s in 2 m/s steps,
-/// refined to 0.25 m/s.
+/// refined to 0.25 m/s. Hunting: the leading wheelset's half peak-to-peak lateral motion over the last 50 m above
+/// 4 mm and not decaying (flange-to-flange motion; see `StabilitySettings`).
 const CASE_4_4: &str = r#"
 case = "4.4"
 vehicle = "empty"
@@ -206,7 +208,7 @@ v_min_m_s = 16.0
 v_max_m_s = 34.0
 v_step_m_s = 2.0
 tolerance_m_s = 0.25
-hunting_amplitude_mm = 1.0
+hunting_amplitude_mm = 4.0
 window_m = 50.0
 ramp_deceleration_m_s2 = 0.25
 "#;

@@ -26,6 +26,8 @@ pub enum RunError {
     },
     #[error("plot: {0}")]
     Plot(String),
+    #[error("parquet output: {0}")]
+    Parquet(String),
 }
 
 /// Normal damping of the wheel/rail contact (N s/m per wheel). The Hertz contact alone is undamped, which leaves the
@@ -324,7 +326,8 @@ fn fill_summary(
     }
 }
 
-/// Writes a run's outputs into `dir`: `history.csv`, the plots, `summary.json`, each atomically.
+/// Writes a run's outputs into `dir`: `history.csv`, `history.parquet` (the same columns), the plots,
+/// `summary.json`, each atomically.
 pub fn write_outputs(dir: &Path, hist: &History, summary: &RunSummary) -> Result<(), RunError> {
     let w = |name: &str, text: &str| {
         write_atomic(&dir.join(name), text).map_err(|error| RunError::Io {
@@ -333,6 +336,8 @@ pub fn write_outputs(dir: &Path, hist: &History, summary: &RunSummary) -> Result
         })
     };
     w("history.csv", &hist.to_csv())?;
+    crate::output::write_parquet_atomic(&dir.join("history.parquet"), &hist.header, &hist.rows)
+        .map_err(RunError::Parquet)?;
     let s = hist.column("s_m").unwrap_or_default();
     let col = |c: &str| hist.column(c).unwrap_or_default();
     let xy = |v: Vec<f64>, scale: f64| -> Vec<(f64, f64)> {

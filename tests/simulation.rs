@@ -334,3 +334,62 @@ fn system_jacobian_equals_finite_differences_of_the_right_hand_side() {
     // kinematics' Jacobian): relative to each row's largest entry they stay within 2 %
     assert!(worst < 0.02, "largest relative difference {worst:e}");
 }
+
+/// history.parquet holds the same columns and values as history.csv: read back with the parquet crate's reader,
+/// and, where `THREEPIECE_PYARROW=1` (CI installs pyarrow), with pandas/pyarrow, an independent implementation.
+#[test]
+fn parquet_history_matches_the_csv() {
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+    let out = std::env::temp_dir().join(format!("threepiece-pq-{}", std::process::id()));
+    let st = Command::new(env!("CARGO_BIN_EXE_threepiece"))
+        .args(["run", "4.3", "--distance-m", "5", "--out"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let csv = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let f = std::fs::File::open(out.join("history.parquet")).unwrap();
+    let r = SerializedFileReader::new(f).unwrap();
+    let schema = r.metadata().file_metadata().schema_descr();
+    assert_eq!(schema.num_columns(), header.len());
+    for (j, h) in header.iter().enumerate() {
+        assert_eq!(schema.column(j).name(), *h);
+    }
+    let mut n = 0;
+    for (i, row) in r.get_row_iter(None).unwrap().enumerate() {
+        let row = row.unwrap();
+        for (j, (_, v)) in row.get_column_iter().enumerate() {
+            let x = match v {
+                parquet::record::Field::Double(x) => *x,
+                other => panic!("column {}: {other:?} is not a double", header[j]),
+            };
+            // the CSV prints shortest round-trip floats
+            assert_eq!(x, rows[i][j], "row {i} column {}", header[j]);
+        }
+        n += 1;
+    }
+    assert_eq!(n, rows.len());
+    if std::env::var("THREEPIECE_PYARROW").as_deref() == Ok("1") {
+        let script = format!(
+            "import pandas as pd, sys\na = pd.read_parquet(r'{}')\nb = pd.read_csv(r'{}', float_precision='round_trip')\n\
+             assert list(a.columns) == list(b.columns)\nassert (a.values == b.values).all()\nprint(len(a))",
+            out.join("history.parquet").display(),
+            out.join("history.csv").display()
+        );
+        let o = Command::new("python3")
+            .args(["-c", &script])
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "pandas: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    std::fs::remove_dir_all(&out).ok();
+}

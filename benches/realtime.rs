@@ -1,0 +1,84 @@
+//! Real-time factor of case 4.2 (1 km at 20 m/s, 50 s simulated), one core: `cargo bench --bench realtime`.
+//!
+//! Prints the median over 3 runs of the wall time and the real-time factor (simulated / wall time), with the
+//! integrator's counts, and the accuracy against a run at a 100 times tighter tolerance over the first 200 m
+//! (largest difference of the leading wheelset's lateral displacement and of an adapter force). Baseline in the same
+//! run: the cost of one right-hand side evaluation, so that machines can be compared.
+
+use std::time::Instant;
+use threepiece::integrate::Options;
+use threepiece::scenario::Scenario;
+use threepiece::simulate::{default_table, run_variant, system_config};
+use threepiece::system::{System, N_X};
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v[v.len() / 2]
+}
+
+fn main() {
+    let sc = Scenario::load("4.2").unwrap();
+    let table = default_table(sc.params.get("wheelset.wheel_radius").unwrap()).unwrap();
+    let pair = sc.adapter_pairs[0];
+    // baseline: one right-hand side at the equilibrium
+    let (mut sys, x) = System::new(system_config(&sc, pair, &table)).unwrap();
+    let mut xd = vec![0.0; N_X];
+    let t = Instant::now();
+    let n = 20_000;
+    for k in 0..n {
+        sys.rhs(1e-6 * k as f64, &x, &mut xd, false).unwrap();
+    }
+    println!(
+        "baseline_rhs_us,{:.3}",
+        t.elapsed().as_secs_f64() * 1e6 / n as f64
+    );
+    let opts = Options::default();
+    let mut walls = Vec::new();
+    let mut last = None;
+    for _ in 0..3 {
+        let (h, s) = run_variant(&sc, pair, &table, sc.distance, &opts, None)
+            .map_err(|e| e.2)
+            .unwrap();
+        walls.push(s.wall_time_s);
+        last = Some((h, s));
+    }
+    let (_, s) = last.unwrap();
+    let wall = median(walls);
+    let simulated = sc.distance / sc.speed;
+    println!("case_4_2_wall_s_median,{wall:.3}");
+    println!("case_4_2_real_time_factor,{:.2}", simulated / wall);
+    println!(
+        "case_4_2_counts,steps {},rejected {},rhs {},jacobians {},factorisations {}",
+        s.steps, s.rejected_steps, s.rhs_evaluations, s.jacobian_evaluations, s.factorisations
+    );
+    // accuracy: default against 100x tighter over 200 m
+    let d = 200.0;
+    let (a, _) = run_variant(&sc, pair, &table, d, &opts, None)
+        .map_err(|e| e.2)
+        .unwrap();
+    let (b, sb) = run_variant(&sc, pair, &table, d, &opts.tighter(100.0), None)
+        .map_err(|e| e.2)
+        .unwrap();
+    let diff = |c: &str| {
+        let (x, y) = (a.column(c).unwrap(), b.column(c).unwrap());
+        let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        (
+            x.iter()
+                .zip(&y)
+                .fold(0.0f64, |m, (p, q)| m.max((p - q).abs())),
+            scale,
+        )
+    };
+    let (dy, sy) = diff("wheelset_1_y_m");
+    let (df, sf) = diff("adapter_1R_flong_N");
+    println!(
+        "accuracy_200m_wheelset_1_y_max_diff_mm,{:.4},of_max_mm,{:.3}",
+        1e3 * dy,
+        1e3 * sy
+    );
+    println!("accuracy_200m_adapter_1R_flong_max_diff_N,{df:.1},of_max_N,{sf:.1}");
+    println!(
+        "tight_run_200m_wall_s,{:.2},steps,{}",
+        sb.wall_time_s, sb.steps
+    );
+}
