@@ -110,6 +110,15 @@ struct EigenArgs {
     /// forward speed (m/s)
     #[arg(long)]
     speed: f64,
+    /// linearise about the steady curving state in a curve of this radius (m) instead of straight track
+    #[arg(long)]
+    curve_radius_m: Option<f64>,
+    /// the curve's superelevation (mm), with --curve-radius-m
+    #[arg(long, default_value_t = 0.0)]
+    cant_mm: f64,
+    /// the curve's direction, `left` or `right`, with --curve-radius-m
+    #[arg(long, default_value = "left")]
+    curve_direction: String,
     #[command(flatten)]
     linear: LinearArgs,
 }
@@ -445,6 +454,16 @@ fn equilibrium_report(set: &str, out: &Path) -> Result<()> {
 }
 
 fn wagon_linear(case: &str, l: &LinearArgs) -> Result<threepiece::stability::WagonLinear> {
+    wagon_linear_on(case, l, None)
+}
+
+/// The linearised wagon of a case: on straight track, or about its steady curving state at
+/// `curve = (curvature 1/m, superelevation m, speed m/s)`.
+fn wagon_linear_on(
+    case: &str,
+    l: &LinearArgs,
+    curve: Option<(f64, f64, f64)>,
+) -> Result<threepiece::stability::WagonLinear> {
     use threepiece::scenario::Scenario;
     use threepiece::simulate;
     let sc = Scenario::load(case)?;
@@ -463,10 +482,18 @@ fn wagon_linear(case: &str, l: &LinearArgs) -> Result<threepiece::stability::Wag
         wedges: l.wedges,
         sliding_velocity_m_s: l.sliding_velocity,
     };
-    Ok(threepiece::stability::WagonLinear::straight(
-        simulate::system_config(&sc, pair, &table),
-        settings,
-    )?)
+    let cfg = simulate::system_config(&sc, pair, &table);
+    Ok(match curve {
+        None => threepiece::stability::WagonLinear::straight(cfg, settings)?,
+        Some((kappa, h, v)) => {
+            let (w, residual) =
+                threepiece::stability::WagonLinear::curving(cfg, settings, kappa, h, v)?;
+            log::info!(
+                "steady curving state at {v} m/s: RMS acceleration left {residual:.3e} (m/s^2, rad/s^2)"
+            );
+            w
+        }
+    })
 }
 
 fn eigen(a: &EigenArgs) -> Result<()> {
@@ -475,7 +502,31 @@ fn eigen(a: &EigenArgs) -> Result<()> {
         "--speed {}: expected a speed in m/s, zero or positive",
         a.speed
     );
-    let mut w = wagon_linear(&a.case, &a.linear)?;
+    let curve = match a.curve_radius_m {
+        None => None,
+        Some(r) => {
+            anyhow::ensure!(
+                r > 0.0,
+                "--curve-radius-m {r}: expected a radius greater than zero (m)"
+            );
+            anyhow::ensure!(
+                a.cant_mm >= 0.0,
+                "--cant-mm {}: expected zero or more",
+                a.cant_mm
+            );
+            let sign = match a.curve_direction.as_str() {
+                "left" => 1.0,
+                "right" => -1.0,
+                d => anyhow::bail!("--curve-direction {d}: expected `left` or `right`"),
+            };
+            anyhow::ensure!(
+                a.speed > 0.0,
+                "--speed: the curving state needs a positive speed"
+            );
+            Some((sign / r, 1e-3 * a.cant_mm, a.speed))
+        }
+    };
+    let mut w = wagon_linear_on(&a.case, &a.linear, curve)?;
     let modes = w.modes(a.speed)?;
     let mut so = std::io::stdout().lock();
     writeln!(so, "re,im,freq_hz,damping_ratio,label")?;

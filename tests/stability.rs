@@ -301,3 +301,29 @@ fn the_wheelset_parameter_file_is_validated() {
         .to_string();
     assert!(e.contains("ws.toml") && e.contains("wheelset.mass"), "{e}");
 }
+
+#[test]
+fn curving_linearisation_finds_an_equilibrium_and_mirrors_its_modes() {
+    // R 500 m, 100 mm cant, 20 m/s (case 4.3's curve). The stuck adapters' anchors depend on the path into the curve,
+    // so left and right curves end at slightly different equilibria: their least damped modes agree in kind and
+    // within 20 % in frequency (not to round-off)
+    let sc = Scenario::load("4.3").unwrap();
+    let table = default_table(0.425).unwrap();
+    let mut found = Vec::new();
+    for dir in [1.0, -1.0] {
+        let cfg = system_config(&sc, sc.adapter_pairs[0], &table);
+        let (mut w, residual) =
+            WagonLinear::curving(cfg, LinearSettings::default(), dir / 500.0, 0.1, 20.0).unwrap();
+        assert!(residual < 1e-6, "Newton left {residual}");
+        let modes = w.modes(20.0).unwrap();
+        let n: usize = modes
+            .iter()
+            .map(|m| if m.eigenvalue.im > 0.0 { 2 } else { 1 })
+            .sum();
+        assert_eq!(n, 132);
+        found.push((modes[0].freq_hz, modes[0].label.clone()));
+    }
+    eprintln!("least damped: left {:?}, right {:?}", found[0], found[1]);
+    assert_eq!(found[0].1, found[1].1);
+    assert!((found[0].0 - found[1].0).abs() < 0.2 * found[0].0);
+}

@@ -561,17 +561,7 @@ impl WagonLinear {
         let mut xdot = vec![0.0; N_X];
         sys.rhs(0.0, &x0, &mut xdot, true)?;
         let adapter_normal = sys.observed.adapter_normal;
-        let fr = sys.cfg.friction;
-        let c_eq =
-            |mu: f64, n: f64| 4.0 * mu * n / (std::f64::consts::PI * settings.sliding_velocity_m_s);
-        let mu_a = fr.adapter.coefficients().1;
-        let mu_w = fr.wedge.law.coefficients().1;
-        let elements = LinearElements {
-            adapter_stuck: [settings.adapters == ElementState::Stuck; 8],
-            wedge_stuck: [settings.wedges == ElementState::Stuck; 8],
-            adapter_sliding_damping: std::array::from_fn(|k| c_eq(mu_a, adapter_normal[k])),
-            wedge_sliding_damping: [c_eq(mu_w, fr.wedge.normal_force); 8],
-        };
+        let elements = Self::elements(&sys, &settings, &adapter_normal);
         Ok(WagonLinear {
             sys,
             x0,
@@ -579,6 +569,167 @@ impl WagonLinear {
             settings,
             adapter_normal,
         })
+    }
+
+    /// The wagon linearised about its steady curving state in a curve of `curvature` (1/m, positive left) with
+    /// `superelevation` (m) at `speed` (m/s). The state is found by running the wagon (its own creep law,
+    /// friction laws) in from straight track over a 60 m transition and 160 m of the curve, and averaging the
+    /// state over the last 40 m (the leading wheelset runs in flange contact with a small oscillation there); the
+    /// creep law keeps its saturation, so the contact is linearised along its tangent at the curving creepages.
+    /// The linearisation holds for that speed only. Returns also the RMS of the accelerations left at the
+    /// averaged state (m/s^2, rad/s^2), a measure of how steady it is.
+    pub fn curving(
+        mut cfg: SystemConfig,
+        settings: LinearSettings,
+        curvature: f64,
+        superelevation: f64,
+        speed: f64,
+    ) -> Result<(WagonLinear, f64), StabilityError> {
+        use crate::track::Section;
+        if !(speed > 0.0) {
+            return Err(StabilityError::Invalid(format!(
+                "curving linearisation at {speed} m/s: expected a positive speed"
+            )));
+        }
+        let b0 = cfg
+            .params
+            .get("wheelset.contact_semi_spacing")
+            .unwrap_or(0.75);
+        let (lead_in, transition, body) = (10.0, 60.0, 160.0);
+        cfg.track = Track::new(
+            vec![
+                Section::Straight { length: lead_in },
+                Section::Transition {
+                    length: transition,
+                    curvature,
+                    superelevation,
+                },
+                Section::Curve {
+                    length: 1e6,
+                    curvature,
+                    superelevation,
+                },
+            ],
+            b0,
+        );
+        cfg.irregularities = Irregularities::default();
+        cfg.speed = speed;
+        let (mut sys, mut x) = System::new(cfg)?;
+        let dist = lead_in + transition + body;
+        let avg_from = dist - 40.0;
+        let mut acc = vec![0.0; N_X];
+        let mut n = 0usize;
+        let opts = crate::integrate::Options::default();
+        crate::integrate::integrate(
+            &mut sys,
+            &mut x,
+            0.0,
+            dist / speed,
+            0.1 / speed,
+            &opts,
+            |t, x, s| {
+                if s.distance(t) >= avg_from {
+                    for (a, v) in acc.iter_mut().zip(x) {
+                        *a += v;
+                    }
+                    n += 1;
+                }
+            },
+        )
+        .map_err(|(e, _)| StabilityError::Invalid(format!("curving run: {e}")))?;
+        let mut x0: Vec<f64> = acc.iter().map(|a| a / n.max(1) as f64).collect();
+        // the track inputs of the curve body at t = 0 for every later evaluation
+        sys.cfg.start = sys.distance(dist / speed);
+        let residual = Self::polish(&mut sys, &mut x0)?;
+        let adapter_normal = sys.observed.adapter_normal;
+        let elements = Self::elements(&sys, &settings, &adapter_normal);
+        Ok((
+            WagonLinear {
+                sys,
+                x0,
+                elements,
+                settings,
+                adapter_normal,
+            },
+            residual,
+        ))
+    }
+
+    /// Newton iteration (with step halving) on the accelerations at zero velocity, the friction anchors held,
+    /// from the averaged curving state to the equilibrium. The wheelsets' spin angles (pitch) carry no stiffness:
+    /// they are left out, their spin-rate perturbations kept from the run. Returns the RMS acceleration left.
+    fn polish(sys: &mut System, x: &mut [f64]) -> Result<f64, StabilityError> {
+        let pitch: Vec<usize> = (1..=4)
+            .filter_map(|w| crate::layout::dof_index(&format!("wheelset_{w}"), Dof::Pitch))
+            .collect();
+        let free: Vec<usize> = (0..N_DOF).filter(|i| !pitch.contains(i)).collect();
+        for i in 0..N_DOF {
+            if !pitch.contains(&i) {
+                x[N_DOF + i] = 0.0;
+            }
+        }
+        let mut xdot = vec![0.0; N_X];
+        let rms =
+            |sys: &mut System, x: &[f64], xdot: &mut Vec<f64>| -> Result<f64, StabilityError> {
+                sys.rhs(0.0, x, xdot, false)?;
+                Ok(
+                    (free.iter().map(|&i| xdot[N_DOF + i].powi(2)).sum::<f64>()
+                        / free.len() as f64)
+                        .sqrt(),
+                )
+            };
+        let mut r = rms(sys, x, &mut xdot)?;
+        let mut jac = DMatrix::zeros(N_X, N_X);
+        for _ in 0..30 {
+            if r < 1e-9 {
+                break;
+            }
+            sys.jacobian(0.0, x, &mut jac)?;
+            let nf = free.len();
+            let j = DMatrix::from_fn(nf, nf, |a, b| jac[(N_DOF + free[a], free[b])]);
+            let rhs = DVector::from_fn(nf, |a, _| -xdot[N_DOF + free[a]]);
+            let Some(dq) = j.lu().solve(&rhs) else { break };
+            let mut step = 1.0;
+            let mut improved = false;
+            for _ in 0..12 {
+                let mut xt = x.to_vec();
+                for (a, &i) in free.iter().enumerate() {
+                    xt[i] += step * dq[a];
+                }
+                let rt = rms(sys, &xt, &mut xdot)?;
+                if rt < r {
+                    x.copy_from_slice(&xt);
+                    r = rt;
+                    improved = true;
+                    break;
+                }
+                step *= 0.5;
+            }
+            if !improved {
+                break;
+            }
+            rms(sys, x, &mut xdot)?;
+        }
+        sys.rhs(0.0, x, &mut xdot, true)?;
+        Ok(r)
+    }
+
+    fn elements(
+        sys: &System,
+        settings: &LinearSettings,
+        adapter_normal: &[f64; 8],
+    ) -> LinearElements {
+        let fr = sys.cfg.friction;
+        let c_eq =
+            |mu: f64, n: f64| 4.0 * mu * n / (std::f64::consts::PI * settings.sliding_velocity_m_s);
+        let mu_a = fr.adapter.coefficients().1;
+        let mu_w = fr.wedge.law.coefficients().1;
+        LinearElements {
+            adapter_stuck: [settings.adapters == ElementState::Stuck; 8],
+            wedge_stuck: [settings.wedges == ElementState::Stuck; 8],
+            adapter_sliding_damping: std::array::from_fn(|k| c_eq(mu_a, adapter_normal[k])),
+            wedge_sliding_damping: [c_eq(mu_w, fr.wedge.normal_force); 8],
+        }
     }
 
     /// The state matrix A (132 x 132, x = [q, qd]) at `speed` (m/s).
