@@ -327,3 +327,30 @@ fn curving_linearisation_finds_an_equilibrium_and_mirrors_its_modes() {
     assert_eq!(found[0].1, found[1].1);
     assert!((found[0].0 - found[1].0).abs() < 0.2 * found[0].0);
 }
+
+/// The paper's direction (section 4.4): lower adapter friction does not raise the nonlinear critical speed. A
+/// reduced grid study on case 4.4's track and empty wagon (speeds 20-28 m/s in 2 m/s steps, bracket refined to
+/// 1 m/s; `threepiece parameter-study` runs the full one).
+#[test]
+fn lower_adapter_friction_does_not_raise_the_nonlinear_critical_speed() {
+    use threepiece::stability::nonlinear::nonlinear_critical_speed;
+    let mut sc = Scenario::load("4.4").unwrap();
+    sc.stability.v_min = 20.0;
+    sc.stability.v_max = 28.0;
+    sc.stability.v_step = 2.0;
+    sc.stability.tolerance = 1.0;
+    let table = default_table(0.425).unwrap();
+    let opts = threepiece::integrate::Options::default();
+    let mut last = f64::INFINITY;
+    for pair in [(0.4, 0.3), (0.25, 0.2)] {
+        let r = nonlinear_critical_speed(&sc, pair, &table, &opts, None);
+        let vc = r.critical_speed_m_s.expect("hunting within 20-28 m/s");
+        eprintln!(
+            "{pair:?}: nonlinear critical speed {vc:.2} m/s ({} simulations)",
+            r.simulations
+        );
+        assert!(r.runs.iter().all(|x| x.error.is_none()), "a run failed");
+        assert!(vc <= last + 1e-9, "{pair:?}: {vc} above {last}");
+        last = vc;
+    }
+}
