@@ -14,7 +14,7 @@ use threepiece::wagon::{TrackInputs, Wagon};
 
 /// Dynamics of freight wagons on three-piece trucks (the C66 model of Xia, Cole & Wolfs).
 ///
-/// With no command, runs the paper's built-in cases (4.1, 4.2, 4.3) into out/<case>.
+/// With no command, runs the paper's built-in cases (4.1, 4.2, 4.3, 4.4) into out/<case>.
 #[derive(Parser)]
 #[command(version, about, long_about)]
 struct Cli {

@@ -328,9 +328,11 @@ fn curving_linearisation_finds_an_equilibrium_and_mirrors_its_modes() {
     assert!((found[0].0 - found[1].0).abs() < 0.2 * found[0].0);
 }
 
-/// The paper's direction (section 4.4): lower adapter friction does not raise the nonlinear critical speed. A
-/// reduced grid study on case 4.4's track and empty wagon (speeds 20-28 m/s in 2 m/s steps, bracket refined to
-/// 1 m/s; `threepiece parameter-study` runs the full one).
+/// The paper's direction (section 4.4): lower adapter friction does not raise the nonlinear critical speed beyond
+/// the search's resolution (its final bracket, 1 m/s here). A reduced grid study on case 4.4's track and empty
+/// wagon (speeds 20-28 m/s in 2 m/s steps; `threepiece parameter-study` runs the full one, at 0.25 m/s, where this
+/// model's empty wagon shows no resolvable effect of the adapter friction: 23.8-24.9 m/s for every pair, in no
+/// order; see the closing note of issue 6).
 #[test]
 fn lower_adapter_friction_does_not_raise_the_nonlinear_critical_speed() {
     use threepiece::stability::nonlinear::nonlinear_critical_speed;
@@ -350,7 +352,7 @@ fn lower_adapter_friction_does_not_raise_the_nonlinear_critical_speed() {
             r.simulations
         );
         assert!(r.runs.iter().all(|x| x.error.is_none()), "a run failed");
-        assert!(vc <= last + 1e-9, "{pair:?}: {vc} above {last}");
+        assert!(vc <= last + sc.stability.tolerance, "{pair:?}: {vc} above {last} by more than the resolution");
         last = vc;
     }
 }
