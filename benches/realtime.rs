@@ -1,8 +1,9 @@
 //! Real-time factor of case 4.2 (1 km at 20 m/s, 50 s simulated), one core: `cargo bench --bench realtime`.
 //!
 //! Prints the median over 3 runs of the wall time and the real-time factor (simulated / wall time), with the
-//! integrator's counts, and the accuracy against a run at a 100 times tighter tolerance over the first 200 m
-//! (largest difference of the leading wheelset's lateral displacement and of an adapter force). Baseline in the same
+//! integrator's counts, and the accuracy against runs at 10 times (first 200 m) and 100 times (first 40 m)
+//! tighter tolerances (largest differences of the leading wheelset's lateral displacement, an adapter force and a
+//! wheel load). Baseline in the same
 //! run: the cost of one right-hand side evaluation, so that machines can be compared.
 
 use std::time::Instant;
@@ -51,34 +52,24 @@ fn main() {
         "case_4_2_counts,steps {},rejected {},rhs {},jacobians {},factorisations {}",
         s.steps, s.rejected_steps, s.rhs_evaluations, s.jacobian_evaluations, s.factorisations
     );
-    // accuracy: default against 100x tighter over 200 m
-    let d = 200.0;
-    let (a, _) = run_variant(&sc, pair, &table, d, &opts, None)
-        .map_err(|e| e.2)
-        .unwrap();
-    let (b, sb) = run_variant(&sc, pair, &table, d, &opts.tighter(100.0), None)
-        .map_err(|e| e.2)
-        .unwrap();
-    let diff = |c: &str| {
-        let (x, y) = (a.column(c).unwrap(), b.column(c).unwrap());
-        let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        (
-            x.iter()
-                .zip(&y)
-                .fold(0.0f64, |m, (p, q)| m.max((p - q).abs())),
-            scale,
-        )
-    };
-    let (dy, sy) = diff("wheelset_1_y_m");
-    let (df, sf) = diff("adapter_1R_flong_N");
-    println!(
-        "accuracy_200m_wheelset_1_y_max_diff_mm,{:.4},of_max_mm,{:.3}",
-        1e3 * dy,
-        1e3 * sy
-    );
-    println!("accuracy_200m_adapter_1R_flong_max_diff_N,{df:.1},of_max_N,{sf:.1}");
-    println!(
-        "tight_run_200m_wall_s,{:.2},steps,{}",
-        sb.wall_time_s, sb.steps
-    );
+    // accuracy: the default tolerance against 10x tighter over 200 m and 100x tighter over the first 40 m (the
+    // 100x run costs about 400,000 steps per simulated second)
+    for (factor, d) in [(10.0, 200.0), (100.0, 40.0)] {
+        let (a, _) = run_variant(&sc, pair, &table, d, &opts, None).map_err(|e| e.2).unwrap();
+        let mut tight = opts.tighter(factor);
+        tight.max_steps = 50_000_000;
+        let (b, sb) = run_variant(&sc, pair, &table, d, &tight, None).map_err(|e| e.2).unwrap();
+        let diff = |c: &str| {
+            let (x, y) = (a.column(c).unwrap(), b.column(c).unwrap());
+            let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            (x.iter().zip(&y).fold(0.0f64, |m, (p, q)| m.max((p - q).abs())), scale)
+        };
+        let (dy, sy) = diff("wheelset_1_y_m");
+        let (df, sf) = diff("adapter_1R_flong_N");
+        let (dq, sq) = diff("wheel_1R_Q_N");
+        println!("accuracy_{d}m_vs_{factor}x_tighter,wheelset_1_y_max_diff_mm,{:.4},of_max_mm,{:.3}", 1e3 * dy, 1e3 * sy);
+        println!("accuracy_{d}m_vs_{factor}x_tighter,adapter_1R_flong_max_diff_N,{df:.1},of_max_N,{sf:.1}");
+        println!("accuracy_{d}m_vs_{factor}x_tighter,wheel_1R_Q_max_diff_N,{dq:.1},of_max_N,{sq:.1}");
+        println!("tight_run_{d}m_{factor}x,wall_s,{:.2},steps,{}", sb.wall_time_s, sb.steps);
+    }
 }
