@@ -55,21 +55,39 @@ fn main() {
     // accuracy: the default tolerance against 10x tighter over 200 m and 100x tighter over the first 40 m (the
     // 100x run costs about 400,000 steps per simulated second)
     for (factor, d) in [(10.0, 200.0), (100.0, 40.0)] {
-        let (a, _) = run_variant(&sc, pair, &table, d, &opts, None).map_err(|e| e.2).unwrap();
+        let (a, _) = run_variant(&sc, pair, &table, d, &opts, None)
+            .map_err(|e| e.2)
+            .unwrap();
         let mut tight = opts.tighter(factor);
         tight.max_steps = 50_000_000;
-        let (b, sb) = run_variant(&sc, pair, &table, d, &tight, None).map_err(|e| e.2).unwrap();
+        let (b, sb) = run_variant(&sc, pair, &table, d, &tight, None)
+            .map_err(|e| e.2)
+            .unwrap();
         let diff = |c: &str| {
             let (x, y) = (a.column(c).unwrap(), b.column(c).unwrap());
             let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            (x.iter().zip(&y).fold(0.0f64, |m, (p, q)| m.max((p - q).abs())), scale)
+            (
+                x.iter()
+                    .zip(&y)
+                    .fold(0.0f64, |m, (p, q)| m.max((p - q).abs())),
+                scale,
+            )
         };
         let (dy, sy) = diff("wheelset_1_y_m");
         let (df, sf) = diff("adapter_1R_flong_N");
         let (dq, sq) = diff("wheel_1R_Q_N");
-        println!("accuracy_{d}m_vs_{factor}x_tighter,wheelset_1_y_max_diff_mm,{:.4},of_max_mm,{:.3}", 1e3 * dy, 1e3 * sy);
+        println!(
+            "accuracy_{d}m_vs_{factor}x_tighter,wheelset_1_y_max_diff_mm,{:.4},of_max_mm,{:.3}",
+            1e3 * dy,
+            1e3 * sy
+        );
         println!("accuracy_{d}m_vs_{factor}x_tighter,adapter_1R_flong_max_diff_N,{df:.1},of_max_N,{sf:.1}");
-        println!("accuracy_{d}m_vs_{factor}x_tighter,wheel_1R_Q_max_diff_N,{dq:.1},of_max_N,{sq:.1}");
-        println!("tight_run_{d}m_{factor}x,wall_s,{:.2},steps,{}", sb.wall_time_s, sb.steps);
+        println!(
+            "accuracy_{d}m_vs_{factor}x_tighter,wheel_1R_Q_max_diff_N,{dq:.1},of_max_N,{sq:.1}"
+        );
+        println!(
+            "tight_run_{d}m_{factor}x,wall_s,{:.2},steps,{}",
+            sb.wall_time_s, sb.steps
+        );
     }
 }

@@ -101,6 +101,10 @@ struct LinearArgs {
     /// which of the scenario's adapter friction pairs (0 = the first)
     #[arg(long, default_value_t = 0)]
     pair: usize,
+    /// single elements to treat as sliding, comma separated (`adapter_1L,wedge_2R_front`), whatever
+    /// --adapters and --wedges say
+    #[arg(long)]
+    sliding_elements: Option<String>,
 }
 
 #[derive(clap::Args)]
@@ -483,7 +487,7 @@ fn wagon_linear_on(
         sliding_velocity_m_s: l.sliding_velocity,
     };
     let cfg = simulate::system_config(&sc, pair, &table);
-    Ok(match curve {
+    let mut w = match curve {
         None => threepiece::stability::WagonLinear::straight(cfg, settings)?,
         Some((kappa, h, v)) => {
             let (w, residual) =
@@ -493,7 +497,24 @@ fn wagon_linear_on(
             );
             w
         }
-    })
+    };
+    if let Some(list) = &l.sliding_elements {
+        let layout = threepiece::layout::ElementLayout::new();
+        for name in list.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+            if let Some(k) = layout.adapter_names().iter().position(|n| *n == name) {
+                w.elements.adapter_stuck[k] = false;
+            } else if let Some(k) = layout.wedge_names().iter().position(|n| *n == name) {
+                w.elements.wedge_stuck[k] = false;
+            } else {
+                anyhow::bail!(
+                    "--sliding-elements: `{name}` is not an element; adapters {}, wedges {}",
+                    layout.adapter_names().join(" "),
+                    layout.wedge_names().join(" ")
+                );
+            }
+        }
+    }
+    Ok(w)
 }
 
 fn eigen(a: &EigenArgs) -> Result<()> {

@@ -290,6 +290,62 @@ fn eigen_and_critical_speed_commands_keep_their_contract() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
+    // one element sliding: reported in critical_speed.json; an unknown element name is refused
+    let st = Command::new(env!("CARGO_BIN_EXE_threepiece"))
+        .args([
+            "critical-speed",
+            "4.1",
+            "--v-min",
+            "10",
+            "--v-max",
+            "12",
+            "--sliding-elements",
+            "adapter_1L",
+            "--out",
+        ])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("critical_speed.json")).unwrap())
+            .unwrap();
+    let states: Vec<(String, String)> = j["elements"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            (
+                e["name"].as_str().unwrap().to_string(),
+                e["state"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    assert_eq!(states.len(), 16);
+    for (n, s) in &states {
+        assert_eq!(
+            s,
+            if n == "adapter_1L" {
+                "sliding"
+            } else {
+                "stuck"
+            },
+            "{n}"
+        );
+    }
+    let o = Command::new(env!("CARGO_BIN_EXE_threepiece"))
+        .args([
+            "eigen",
+            "4.1",
+            "--speed",
+            "20",
+            "--sliding-elements",
+            "adapter_9Q",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("adapter_9Q"));
     std::fs::remove_dir_all(&out).ok();
 }
 
@@ -352,7 +408,10 @@ fn lower_adapter_friction_does_not_raise_the_nonlinear_critical_speed() {
             r.simulations
         );
         assert!(r.runs.iter().all(|x| x.error.is_none()), "a run failed");
-        assert!(vc <= last + sc.stability.tolerance, "{pair:?}: {vc} above {last} by more than the resolution");
+        assert!(
+            vc <= last + sc.stability.tolerance,
+            "{pair:?}: {vc} above {last} by more than the resolution"
+        );
         last = vc;
     }
 }

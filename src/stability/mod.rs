@@ -809,7 +809,8 @@ pub fn speed_grid(v_min: f64, v_max: f64, step: f64) -> Vec<f64> {
     (0..=n).map(|k| v_min + k as f64 * step).collect()
 }
 
-/// Eigenvalues over the speed grid and the linear critical speed of the wagon.
+/// Eigenvalues over the speed grid and the linear critical speed of the wagon on straight track (each worker
+/// builds its own straight-track linearisation with `w`'s element choices).
 pub fn linear_study(
     w: &mut WagonLinear,
     v_min: f64,
@@ -827,6 +828,7 @@ pub fn linear_study(
     use rayon::prelude::*;
     let cfg = w.sys.cfg.clone();
     let settings = w.settings;
+    let elements = w.elements;
     let chunk = grid
         .len()
         .div_ceil(rayon::current_num_threads().max(1))
@@ -836,6 +838,8 @@ pub fn linear_study(
         .map(
             |speeds| -> Result<Vec<(f64, Vec<Complex<f64>>)>, StabilityError> {
                 let mut wl = WagonLinear::straight(cfg.clone(), settings)?;
+                // the caller's per-element choices, not the settings' defaults
+                wl.elements = elements;
                 speeds
                     .iter()
                     .map(|&v| {
