@@ -231,6 +231,17 @@ struct ConicityArgs {
     geometry: ProfileArgs,
 }
 
+/// A progress bar of `len` `unit`s with a message in front (indicatif).
+fn progress_bar(len: u64, unit: &str, msg: String) -> indicatif::ProgressBar {
+    let pb = indicatif::ProgressBar::new(len);
+    let template = format!("{{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit} ({{elapsed}})");
+    if let Ok(style) = indicatif::ProgressStyle::with_template(&template) {
+        pb.set_style(style);
+    }
+    pb.set_message(msg);
+    pb
+}
+
 fn write_atomic(path: &Path, text: &str) -> Result<()> {
     threepiece::output::write_atomic(path, text)
         .with_context(|| format!("writing {}", path.display()))
@@ -626,17 +637,14 @@ fn nonlinear_critical(sc: &threepiece::scenario::Scenario, a: &CriticalArgs) -> 
     let n_grid = threepiece::stability::speed_grid(st.v_min, st.v_max, st.v_step).len();
     let mut variants = Vec::new();
     for &pair in &sc.adapter_pairs {
-        let pb = indicatif::ProgressBar::new(n_grid as u64);
-        pb.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{msg} [{bar:40}] {pos}/{len} simulations ({elapsed})",
-            )
-            .unwrap(),
+        let pb = progress_bar(
+            n_grid as u64,
+            "simulations",
+            format!(
+                "case {} adapters {}/{}: nonlinear critical speed",
+                sc.case, pair.0, pair.1
+            ),
         );
-        pb.set_message(format!(
-            "case {} adapters {}/{}: nonlinear critical speed",
-            sc.case, pair.0, pair.1
-        ));
         let r = nonlinear::nonlinear_critical_speed(sc, pair, &table, &opts, Some(&pb));
         pb.finish_and_clear();
         log::info!(
@@ -726,13 +734,7 @@ fn parameter_study(a: &StudyArgs) -> Result<()> {
     let mut results = Vec::new();
     let mut series = Vec::new();
     let total = pairs.len() * a.vehicles.split(',').count();
-    let pb = indicatif::ProgressBar::new(total as u64);
-    pb.set_style(
-        indicatif::ProgressStyle::with_template(
-            "parameter study [{bar:40}] {pos}/{len} searches ({elapsed})",
-        )
-        .unwrap(),
-    );
+    let pb = progress_bar(total as u64, "searches", "parameter study".into());
     for vehicle in a.vehicles.split(',').map(str::trim) {
         let mut sc = base.clone();
         sc.params = Params::builtin_or_file(vehicle)?;
@@ -828,16 +830,13 @@ fn run_case(a: &RunArgs) -> Result<()> {
         variants
             .par_iter()
             .map(|&(pair, speed)| {
-                let pb = multi.add(indicatif::ProgressBar::new(distance as u64));
-                pb.set_style(
-                    indicatif::ProgressStyle::with_template(
-                        "{msg} [{bar:40}] {pos}/{len} m ({elapsed})",
-                    )
-                    .unwrap(),
-                );
-                pb.set_message(format!(
-                    "case {} adapters {}/{} at {speed} m/s",
-                    sc.case, pair.0, pair.1
+                let pb = multi.add(progress_bar(
+                    distance as u64,
+                    "m",
+                    format!(
+                        "case {} adapters {}/{} at {speed} m/s",
+                        sc.case, pair.0, pair.1
+                    ),
                 ));
                 let res = simulate::run_variant_at(
                     &sc,
