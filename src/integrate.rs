@@ -6,7 +6,8 @@
 //! `y_new = y + 3/2 h k1 + 1/2 h k2`, error estimate `W^-1 h/2 (k1 + k2)` (filtered, Shampine 1982).
 //! ROS2 keeps its second order for any matrix J (a W-method), so the Jacobian (generated df/dq, df/dqd, element
 //! derivatives, contact differences) and its LU factors are reused over many steps; they are renewed when a step
-//! is rejected, when h has moved away from the factorised one, and after `jac_age_max` steps. This choice, rather
+//! is rejected, when h has moved away from the factorised one, and after `jac_age_max` steps. The linear systems
+//! are solved on 66 unknowns (see [`ReducedLu`]). This choice, rather
 //! than diffsol's BDF, keeps the Jacobian reuse explicit and cheap to reason about across the stick/slip switches;
 //! the measurements are in the README.
 //!
@@ -95,66 +96,117 @@ pub enum IntegrationError {
 }
 
 /// `W = I - gamma h J` for `J = [[0, I, 0], [A, B, C], [D, E, F]]` (rows q, qd, z), solved through the reduced
-/// system in (k_qd, k_z) after eliminating `k_q = r_q + gamma h k_qd`: a 98 x 98 factorisation instead of 164.
+/// system in (k_qd, k_z) after eliminating `k_q = r_q + gamma h k_qd`, and then the friction states: their block
+/// `R_zz = I - gamma h F` is block diagonal (2 x 2 per element, invertible in every mode of the laws), so the
+/// Schur complement `S = R_vv - R_vz R_zz^-1 R_zv` leaves a 66 x 66 factorisation instead of 98 (or 164).
 struct ReducedLu {
     gh: f64,
     lu: nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
     a: DMatrix<f64>,
     d: DMatrix<f64>,
+    /// R_vz (66 x 32), R_zz^-1 per element, and Z = R_zz^-1 R_zv (32 x 66)
+    rvz: DMatrix<f64>,
+    zinv: Vec<nalgebra::Matrix2<f64>>,
+    zmat: DMatrix<f64>,
+    // work vectors of `solve` (no allocation per solve)
+    rq: DVector<f64>,
+    bv: DVector<f64>,
+    bz: DVector<f64>,
+    arq: DVector<f64>,
+    drq: DVector<f64>,
+    y: DVector<f64>,
 }
 
 impl ReducedLu {
     fn new(jac: &DMatrix<f64>, gh: f64) -> ReducedLu {
         let nq = N_DOF;
-        let m = N_X - nq;
+        let nz = N_X - 2 * nq;
         let a = jac.view((nq, 0), (nq, nq)).into_owned();
-        let d = jac.view((2 * nq, 0), (N_X - 2 * nq, nq)).into_owned();
-        let mut r = DMatrix::<f64>::zeros(m, m);
-        for i in 0..m {
-            for j in 0..m {
-                // rows/cols of r: (qd, z) = rows nq.. of J, cols nq.. of J
-                let mut v = -gh * jac[(nq + i, nq + j)];
-                if j < nq {
-                    v -= gh * gh * jac[(nq + i, j)];
-                }
-                if i == j {
-                    v += 1.0;
-                }
-                r[(i, j)] = v;
+        let d = jac.view((2 * nq, 0), (nz, nq)).into_owned();
+        let gh2 = gh * gh;
+        let mut s = DMatrix::<f64>::from_fn(nq, nq, |i, j| {
+            let v = -gh * jac[(nq + i, nq + j)] - gh2 * jac[(nq + i, j)];
+            if i == j {
+                v + 1.0
+            } else {
+                v
+            }
+        });
+        let rvz = DMatrix::<f64>::from_fn(nq, nz, |i, c| -gh * jac[(nq + i, 2 * nq + c)]);
+        debug_assert!((0..nz)
+            .all(|c| (0..nz).all(|e| c / 2 == e / 2 || jac[(2 * nq + c, 2 * nq + e)] == 0.0)));
+        let zinv: Vec<nalgebra::Matrix2<f64>> = (0..nz / 2)
+            .map(|b| {
+                let z = 2 * nq + 2 * b;
+                let m = nalgebra::Matrix2::new(
+                    1.0 - gh * jac[(z, z)],
+                    -gh * jac[(z, z + 1)],
+                    -gh * jac[(z + 1, z)],
+                    1.0 - gh * jac[(z + 1, z + 1)],
+                );
+                m.try_inverse()
+                    .unwrap_or_else(|| nalgebra::Matrix2::from_element(f64::NAN))
+            })
+            .collect();
+        let mut zmat = DMatrix::<f64>::zeros(nz, nq);
+        for b in 0..nz / 2 {
+            let z = 2 * nq + 2 * b;
+            let inv = zinv[b];
+            for j in 0..nq {
+                let r0 = -gh * jac[(z, nq + j)] - gh2 * jac[(z, j)];
+                let r1 = -gh * jac[(z + 1, nq + j)] - gh2 * jac[(z + 1, j)];
+                zmat[(2 * b, j)] = inv[(0, 0)] * r0 + inv[(0, 1)] * r1;
+                zmat[(2 * b + 1, j)] = inv[(1, 0)] * r0 + inv[(1, 1)] * r1;
             }
         }
+        // S = R_vv - R_vz Z
+        s.gemm(-1.0, &rvz, &zmat, 1.0);
         ReducedLu {
             gh,
-            lu: r.lu(),
+            lu: s.lu(),
             a,
             d,
+            rvz,
+            zinv,
+            zmat,
+            rq: DVector::zeros(nq),
+            bv: DVector::zeros(nq),
+            bz: DVector::zeros(nz),
+            arq: DVector::zeros(nq),
+            drq: DVector::zeros(nz),
+            y: DVector::zeros(nz),
         }
     }
 
     /// Solves W k = r in place.
-    fn solve(&self, r: &[f64], k: &mut [f64]) {
+    fn solve(&mut self, r: &[f64], k: &mut [f64]) {
         let nq = N_DOF;
-        let m = N_X - nq;
-        let rq = DVector::from_column_slice(&r[..nq]);
-        let mut rhs = DVector::from_column_slice(&r[nq..]);
-        let arq = &self.a * &rq;
-        let drq = &self.d * &rq;
-        for i in 0..nq {
-            rhs[i] += self.gh * arq[i];
+        let nz = N_X - 2 * nq;
+        self.rq.copy_from_slice(&r[..nq]);
+        self.bv.copy_from_slice(&r[nq..2 * nq]);
+        self.bz.copy_from_slice(&r[2 * nq..]);
+        self.arq.gemv(1.0, &self.a, &self.rq, 0.0);
+        self.drq.gemv(1.0, &self.d, &self.rq, 0.0);
+        self.bv.axpy(self.gh, &self.arq, 1.0);
+        self.bz.axpy(self.gh, &self.drq, 1.0);
+        // y = R_zz^-1 b_z; b_v - R_vz y; S x_v = that; x_z = y - Z x_v
+        for b in 0..nz / 2 {
+            let v = self.zinv[b] * nalgebra::Vector2::new(self.bz[2 * b], self.bz[2 * b + 1]);
+            self.y[2 * b] = v[0];
+            self.y[2 * b + 1] = v[1];
         }
-        for i in nq..m {
-            rhs[i] += self.gh * drq[i - nq];
-        }
-        match self.lu.solve(&rhs) {
-            Some(sol) => {
-                for i in 0..m {
-                    k[nq + i] = sol[i];
-                }
-                for i in 0..nq {
-                    k[i] = r[i] + self.gh * sol[i];
-                }
+        self.bv.gemv(-1.0, &self.rvz, &self.y, 1.0);
+        if self.lu.solve_mut(&mut self.bv) {
+            self.y.gemv(-1.0, &self.zmat, &self.bv, 1.0);
+            for i in 0..nq {
+                k[nq + i] = self.bv[i];
+                k[i] = r[i] + self.gh * self.bv[i];
             }
-            None => k.iter_mut().for_each(|v| *v = f64::NAN),
+            for c in 0..nz {
+                k[2 * nq + c] = self.y[c];
+            }
+        } else {
+            k.iter_mut().for_each(|v| *v = f64::NAN);
         }
     }
 }
@@ -251,7 +303,7 @@ pub fn integrate(
             st.factorisations += 1;
         }
         let hf = h_fact; // the step uses the factorised h
-        let lu_ref = lu.as_ref().unwrap();
+        let lu_ref = lu.as_mut().unwrap();
         // the time derivative of F (track geometry and irregularities move under the wagon), by a forward
         // difference: the non-autonomous terms of ROS2
         let dt_ft = 1e-6_f64.max(1e-3 * hf);
@@ -377,4 +429,57 @@ pub fn integrate(
     }
     st.wall_time_s = start.elapsed().as_secs_f64();
     Ok(st)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The eliminations (k_q, then the friction states by their 2 x 2 blocks) solve the full W k = r exactly:
+    /// against a dense LU of the 164 x 164 W on a random J of the system's structure.
+    #[test]
+    fn reduced_solve_equals_the_full_system() {
+        let n = N_X;
+        let nq = N_DOF;
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        let mut jac = DMatrix::<f64>::zeros(n, n);
+        for i in 0..nq {
+            jac[(i, nq + i)] = 1.0;
+        }
+        for i in nq..n {
+            for j in 0..2 * nq {
+                jac[(i, j)] = 50.0 * rnd();
+            }
+        }
+        for i in nq..2 * nq {
+            for j in 2 * nq..n {
+                jac[(i, j)] = 50.0 * rnd();
+            }
+        }
+        for b in 0..(n - 2 * nq) / 2 {
+            let z = 2 * nq + 2 * b;
+            for (p, q) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                jac[(z + p, z + q)] = -100.0 * (rnd() + 0.6) * if p == q { 1.0 } else { 0.1 };
+            }
+        }
+        let gh = 1e-3;
+        let w = DMatrix::<f64>::identity(n, n) - &jac * gh;
+        let r: Vec<f64> = (0..n).map(|_| rnd()).collect();
+        let exact = w.lu().solve(&DVector::from_column_slice(&r)).unwrap();
+        let mut red = ReducedLu::new(&jac, gh);
+        let mut k = vec![0.0; n];
+        red.solve(&r, &mut k);
+        let err = (0..n).map(|i| (k[i] - exact[i]).abs()).fold(0.0, f64::max);
+        let scale = exact.amax();
+        assert!(
+            err < 1e-12 * scale.max(1.0),
+            "max error {err:e} of {scale:e}"
+        );
+    }
 }

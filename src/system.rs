@@ -157,6 +157,8 @@ pub struct System {
     g: Sparse,
     /// per row of G: (column, index into its values)
     g_rows: Vec<Vec<(usize, usize)>>,
+    /// per adapter (0..8) and wedge (8..16) element: the columns where its rows of G are structurally nonzero
+    fr_cols: Vec<Vec<usize>>,
     df_dq: Sparse,
     df_dqd: Sparse,
     pub observed: Observed,
@@ -175,10 +177,12 @@ fn friction_block(
     zc: usize,
     ev: &crate::friction::FrictionEval,
     stop: Option<(nalgebra::Matrix2<f64>, nalgebra::Matrix2<f64>)>,
+    cols: &[usize],
 ) {
     let (sdd, sdv) = stop.unwrap_or((nalgebra::Matrix2::zeros(), nalgebra::Matrix2::zeros()));
     let (fdd, fdv) = (ev.df_dd + sdd, ev.df_dv + sdv);
-    for j in 0..N_DOF {
+    // `cols`: the columns where any of the element's rows of G is structurally nonzero; all others are zero
+    for &j in cols {
         // d(element force)/dq_j and /dqd_j, and d(z_dot)/dq_j, /dqd_j
         let mut dfq = [0.0; 2];
         let mut dfv = [0.0; 2];
@@ -199,7 +203,7 @@ fn friction_block(
             jac[(zc + a, j)] += dzq[a];
             jac[(zc + a, N_DOF + j)] += dzv[a];
         }
-        for i in 0..N_DOF {
+        for &i in cols {
             let (g0, g1) = (gd[(rows[0], i)], gd[(rows[1], i)]);
             if g0 == 0.0 && g1 == 0.0 {
                 continue;
@@ -213,7 +217,7 @@ fn friction_block(
             jac[(zc + a, zc + b)] += ev.dzdot_dz[(a, b)];
         }
     }
-    for i in 0..N_DOF {
+    for &i in cols {
         let (g0, g1) = (gd[(rows[0], i)], gd[(rows[1], i)]);
         for b in 0..2 {
             jac[(N_DOF + i, zc + b)] -= (g0 * ev.df_dz[(0, b)] + g1 * ev.df_dz[(1, b)]) / m[i];
@@ -268,6 +272,32 @@ impl System {
             }
         }
         let (df_dq, df_dqd) = (wagon.new_df_dq(), wagon.new_df_dqd());
+        let union = |rows: &[usize]| -> Vec<usize> {
+            let mut c: Vec<usize> = rows
+                .iter()
+                .flat_map(|&r| g_rows[r].iter().map(|&(c, _)| c))
+                .collect();
+            c.sort_unstable();
+            c.dedup();
+            c
+        };
+        let mut fr_cols: Vec<Vec<usize>> = layout
+            .adapters
+            .iter()
+            .map(|&a| {
+                union(&[
+                    a + comp::ADAPTER_DX,
+                    a + comp::ADAPTER_DY,
+                    a + comp::ADAPTER_NORMAL,
+                ])
+            })
+            .collect();
+        fr_cols.extend(
+            layout
+                .wedges
+                .iter()
+                .map(|&w| union(&[w + comp::WEDGE_DY, w + comp::WEDGE_DZ])),
+        );
         let mut sys = System {
             cfg,
             linear: None,
@@ -288,6 +318,7 @@ impl System {
             e_dot: [0.0; N_ELEMENTS],
             g,
             g_rows,
+            fr_cols,
             df_dq,
             df_dqd,
             observed: Observed::default(),
@@ -638,6 +669,7 @@ impl System {
                 zc,
                 &ev,
                 stop,
+                &self.fr_cols[k],
             );
         }
         for k in 0..8 {
@@ -653,7 +685,17 @@ impl System {
                 None => fr.wedge.eval(front, d, v, z).friction,
             };
             // the wedges' normal force is constant: no normal-force row
-            friction_block(jac, &gd, &m, rows, None, zc, &ev, None);
+            friction_block(
+                jac,
+                &gd,
+                &m,
+                rows,
+                None,
+                zc,
+                &ev,
+                None,
+                &self.fr_cols[8 + k],
+            );
         }
         // wheel/rail contact: central differences in each wheelset's 12 coordinates
         for ws in 0..4 {
