@@ -45,20 +45,23 @@ enum Command {
     /// side, z down) or the built-in names `s1002` (the shipped Manchester benchmark S1002), `s1002-analytic`
     /// (EN 13715 definition) and `uic60` (the shipped Manchester UIC60, already inclined 1:40).
     ContactTable(ContactTableArgs),
-    /// Run a built-in case (see `cases`) or a scenario file: time histories (history.csv), plots (SVG) and
-    /// summary.json in --out. A case with several adapter friction pairs runs each into its own sub-folder
-    /// (mu_<static>_<kinetic>) and puts the first one's outputs, and a summary of all, in --out.
+    /// Run a built-in case (see `cases`) or a scenario file: time histories (history.csv, history.parquet), plots
+    /// (SVG, PNG) and summary.json in --out. A case with several adapter friction pairs (or speeds) runs each, in
+    /// parallel, into its own sub-folder (mu_<static>_<kinetic>, or mu_<static>_<kinetic>_v<speed>) and puts the
+    /// first one's outputs, and a summary of all, in --out.
     Run(RunArgs),
     /// List the built-in cases.
     Cases,
-    /// Eigenvalues of the wagon linearised about its centred equilibrium on straight track at --speed, as CSV
+    /// Eigenvalues of the wagon linearised about its centred equilibrium on straight track (or, with
+    /// --curve-radius-m, about its steady curving state) at --speed, as CSV
     /// `re,im,freq_hz,damping_ratio,label` on standard output, one row per eigenvalue (one of each conjugate
     /// pair), least damped first. re, im in 1/s; label: the body group and coordinates that dominate the mode.
     Eigen(EigenArgs),
     /// Critical speed: `linear` (default) = the lowest speed at which an eigenvalue's damping crosses zero
     /// (bracketed on a speed grid, bisection to 0.01 m/s); `nonlinear` = simulation over the sinusoidal
-    /// alignment of the paper's Fig. 21 then perfect track, at increasing speeds until the leading wheelset's
-    /// oscillation does not decay, refined by bisection. Writes critical_speed.json (and plots) into --out.
+    /// alignment of the paper's Fig. 21 then perfect track, at grid speeds in parallel until the leading
+    /// wheelset's oscillation does not decay, refined by a parallel section search (--ramp adds the ramp-down
+    /// procedure). Writes critical_speed.json (and plots) into --out.
     CriticalSpeed(CriticalArgs),
     /// Parameter study: the nonlinear critical speed (the procedure of `critical-speed --method nonlinear`) over a
     /// grid of adapter friction pairs, for the empty and the loaded wagon, on the track of a case (default 4.4).
