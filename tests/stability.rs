@@ -415,3 +415,65 @@ fn lower_adapter_friction_does_not_raise_the_nonlinear_critical_speed() {
         last = vc;
     }
 }
+
+/// The hunting criterion on constructed histories: a sustained 6 mm oscillation hunts, one decaying by 30 % per
+/// 50 m does not, a sustained 2 mm one is below the 4 mm amplitude, and a constant 5 mm offset is no oscillation.
+#[test]
+fn hunting_criterion_on_exact_histories() {
+    use threepiece::simulate::History;
+    use threepiece::stability::nonlinear::judge;
+    let sc = Scenario::load("4.4").unwrap();
+    let make = |f: &dyn Fn(f64) -> f64| {
+        let mut h = History {
+            header: vec!["t_s".into(), "s_m".into(), "wheelset_1_y_m".into()],
+            rows: Vec::new(),
+        };
+        for k in 0..=3000 {
+            let s = 0.1 * k as f64;
+            h.rows.push(vec![s / 25.0, s, f(s)]);
+        }
+        h
+    };
+    let w = 2.0 * std::f64::consts::PI / 7.0; // 7 m wavelength: 3.57 Hz at 25 m/s
+    let (hunt, a, _, f) = judge(&make(&|s| 6e-3 * (w * s).sin()), &sc);
+    assert!(
+        hunt && (a - 6e-3).abs() < 1e-4 && (f - 25.0 / 7.0).abs() < 0.05,
+        "{a} {f}"
+    );
+    let decay = (0.7f64).ln() / 50.0;
+    let (hunt, ..) = judge(&make(&|s| 20e-3 * (decay * s).exp() * (w * s).sin()), &sc);
+    assert!(!hunt, "a decaying oscillation is not hunting");
+    let (hunt, ..) = judge(&make(&|s| 2e-3 * (w * s).sin()), &sc);
+    assert!(!hunt, "2 mm is below the 4 mm amplitude");
+    let (hunt, a, ..) = judge(&make(&|_| 5e-3), &sc);
+    assert!(!hunt && a == 0.0, "an offset is no oscillation");
+}
+
+/// The speed ramp: the frame's speed falls linearly to its floor, and the distance is its exact integral.
+#[test]
+fn speed_ramp_kinematics_are_exact() {
+    use threepiece::system::{Ramp, System};
+    let sc = Scenario::load("4.4").unwrap();
+    let table = default_table(0.425).unwrap();
+    let mut cfg = system_config(&sc, sc.adapter_pairs[0], &table);
+    cfg.speed = 30.0;
+    let (mut sys, _) = System::new(cfg).unwrap();
+    sys.ramp = Some(Ramp {
+        deceleration: 0.5,
+        final_speed: 20.0,
+    });
+    let s0 = sys.distance(0.0);
+    for t in [0.0, 5.0, 19.9, 20.0, 35.0] {
+        let v = sys.speed_at(t);
+        let s = sys.distance(t) - s0;
+        let (v_exact, s_exact) = if t <= 20.0 {
+            (30.0 - 0.5 * t, 30.0 * t - 0.25 * t * t)
+        } else {
+            (20.0, 30.0 * 20.0 - 0.25 * 400.0 + 20.0 * (t - 20.0))
+        };
+        assert!(
+            (v - v_exact).abs() < 1e-12 && (s - s_exact).abs() < 1e-9,
+            "t {t}: {v} {s}"
+        );
+    }
+}
