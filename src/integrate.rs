@@ -95,6 +95,42 @@ pub enum IntegrationError {
     System(#[from] SystemError),
 }
 
+/// A dense matrix's nonzeros by rows, for the mat-vec products of every solve (the blocks of J are sparse).
+struct Csr {
+    start: Vec<usize>,
+    col: Vec<usize>,
+    val: Vec<f64>,
+}
+
+impl Csr {
+    fn new(m: &DMatrix<f64>) -> Csr {
+        let (mut start, mut col, mut val) = (vec![0], Vec::new(), Vec::new());
+        for i in 0..m.nrows() {
+            for j in 0..m.ncols() {
+                let v = m[(i, j)];
+                if v != 0.0 {
+                    col.push(j);
+                    val.push(v);
+                }
+            }
+            start.push(col.len());
+        }
+        Csr { start, col, val }
+    }
+
+    /// y = beta y + alpha M x
+    #[inline]
+    fn gemv(&self, y: &mut DVector<f64>, alpha: f64, x: &DVector<f64>, beta: f64) {
+        for i in 0..self.start.len() - 1 {
+            let mut acc = 0.0;
+            for k in self.start[i]..self.start[i + 1] {
+                acc += self.val[k] * x[self.col[k]];
+            }
+            y[i] = beta * y[i] + alpha * acc;
+        }
+    }
+}
+
 /// `W = I - gamma h J` for `J = [[0, I, 0], [A, B, C], [D, E, F]]` (rows q, qd, z), solved through the reduced
 /// system in (k_qd, k_z) after eliminating `k_q = r_q + gamma h k_qd`, and then the friction states: their block
 /// `R_zz = I - gamma h F` is block diagonal (2 x 2 per element, invertible in every mode of the laws), so the
@@ -102,12 +138,12 @@ pub enum IntegrationError {
 struct ReducedLu {
     gh: f64,
     lu: nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
-    a: DMatrix<f64>,
-    d: DMatrix<f64>,
+    a: Csr,
+    d: Csr,
     /// R_vz (66 x 32), R_zz^-1 per element, and Z = R_zz^-1 R_zv (32 x 66)
-    rvz: DMatrix<f64>,
+    rvz: Csr,
     zinv: Vec<nalgebra::Matrix2<f64>>,
-    zmat: DMatrix<f64>,
+    zmat: Csr,
     // work vectors of `solve` (no allocation per solve)
     rq: DVector<f64>,
     bv: DVector<f64>,
@@ -164,11 +200,11 @@ impl ReducedLu {
         ReducedLu {
             gh,
             lu: s.lu(),
-            a,
-            d,
-            rvz,
+            a: Csr::new(&a),
+            d: Csr::new(&d),
+            rvz: Csr::new(&rvz),
             zinv,
-            zmat,
+            zmat: Csr::new(&zmat),
             rq: DVector::zeros(nq),
             bv: DVector::zeros(nq),
             bz: DVector::zeros(nz),
@@ -185,8 +221,8 @@ impl ReducedLu {
         self.rq.copy_from_slice(&r[..nq]);
         self.bv.copy_from_slice(&r[nq..2 * nq]);
         self.bz.copy_from_slice(&r[2 * nq..]);
-        self.arq.gemv(1.0, &self.a, &self.rq, 0.0);
-        self.drq.gemv(1.0, &self.d, &self.rq, 0.0);
+        self.a.gemv(&mut self.arq, 1.0, &self.rq, 0.0);
+        self.d.gemv(&mut self.drq, 1.0, &self.rq, 0.0);
         self.bv.axpy(self.gh, &self.arq, 1.0);
         self.bz.axpy(self.gh, &self.drq, 1.0);
         // y = R_zz^-1 b_z; b_v - R_vz y; S x_v = that; x_z = y - Z x_v
@@ -195,9 +231,9 @@ impl ReducedLu {
             self.y[2 * b] = v[0];
             self.y[2 * b + 1] = v[1];
         }
-        self.bv.gemv(-1.0, &self.rvz, &self.y, 1.0);
+        self.rvz.gemv(&mut self.bv, -1.0, &self.y, 1.0);
         if self.lu.solve_mut(&mut self.bv) {
-            self.y.gemv(-1.0, &self.zmat, &self.bv, 1.0);
+            self.zmat.gemv(&mut self.y, -1.0, &self.bv, 1.0);
             for i in 0..nq {
                 k[nq + i] = self.bv[i];
                 k[i] = r[i] + self.gh * self.bv[i];

@@ -640,7 +640,17 @@ impl WagonLinear {
         let mut x0: Vec<f64> = acc.iter().map(|a| a / n.max(1) as f64).collect();
         // the track inputs of the curve body at t = 0 for every later evaluation
         sys.cfg.start = sys.distance(dist / speed);
-        let residual = Self::polish(&mut sys, &mut x0)?;
+        let mut residual = Self::polish(&mut sys, &mut x0)?;
+        if residual > 1e-6 {
+            // the average of a flange-contact oscillation can sit where Newton stalls: start again from the
+            // run's last state and keep the better of the two
+            let mut x1 = x.clone();
+            let r1 = Self::polish(&mut sys, &mut x1)?;
+            if r1 < residual {
+                x0 = x1;
+                residual = r1;
+            }
+        }
         let adapter_normal = sys.observed.adapter_normal;
         let elements = Self::elements(&sys, &settings, &adapter_normal);
         Ok((
@@ -691,12 +701,13 @@ impl WagonLinear {
             let Some(dq) = j.lu().solve(&rhs) else { break };
             let mut step = 1.0;
             let mut improved = false;
-            for _ in 0..12 {
+            for _ in 0..20 {
                 let mut xt = x.to_vec();
                 for (a, &i) in free.iter().enumerate() {
                     xt[i] += step * dq[a];
                 }
-                let rt = rms(sys, &xt, &mut xdot)?;
+                // a trial step out of the contact table's range is a failed trial, not an error
+                let rt = rms(sys, &xt, &mut xdot).unwrap_or(f64::INFINITY);
                 if rt < r {
                     x.copy_from_slice(&xt);
                     r = rt;
