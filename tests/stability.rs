@@ -387,8 +387,8 @@ fn curving_linearisation_finds_an_equilibrium_and_mirrors_its_modes() {
 /// The paper's direction (section 4.4): lower adapter friction does not raise the nonlinear critical speed beyond
 /// the search's resolution (its final bracket, 1 m/s here). A reduced grid study on case 4.4's track and empty
 /// wagon (speeds 20-28 m/s in 2 m/s steps; `threepiece parameter-study` runs the full one, at 0.25 m/s, where this
-/// model's empty wagon shows no resolvable effect of the adapter friction: 24.2-24.9 m/s for every pair, in no
-/// order; see the closing note of issue 6).
+/// model's empty wagon shows at most a small effect of the adapter friction: 24.2-24.9 m/s for every pair, not
+/// always in order; see the closing note of issue 6).
 #[test]
 fn lower_adapter_friction_does_not_raise_the_nonlinear_critical_speed() {
     use threepiece::stability::nonlinear::nonlinear_critical_speed;
