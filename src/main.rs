@@ -117,6 +117,14 @@ struct EigenArgs {
     /// forward speed (m/s)
     #[arg(long)]
     speed: f64,
+    #[command(flatten)]
+    curve: CurveArgs,
+    #[command(flatten)]
+    linear: LinearArgs,
+}
+
+#[derive(clap::Args)]
+struct CurveArgs {
     /// linearise about the steady curving state in a curve of this radius (m) instead of straight track
     #[arg(long)]
     curve_radius_m: Option<f64>,
@@ -126,8 +134,30 @@ struct EigenArgs {
     /// the curve's direction, `left` or `right`, with --curve-radius-m
     #[arg(long, default_value = "left")]
     curve_direction: String,
-    #[command(flatten)]
-    linear: LinearArgs,
+}
+
+impl CurveArgs {
+    /// (curvature 1/m, superelevation m) of the curve, or None for straight track.
+    fn curve(&self) -> Result<Option<(f64, f64)>> {
+        let Some(r) = self.curve_radius_m else {
+            return Ok(None);
+        };
+        anyhow::ensure!(
+            r > 0.0,
+            "--curve-radius-m {r}: expected a radius greater than zero (m)"
+        );
+        anyhow::ensure!(
+            self.cant_mm >= 0.0,
+            "--cant-mm {}: expected zero or more",
+            self.cant_mm
+        );
+        let sign = match self.curve_direction.as_str() {
+            "left" => 1.0,
+            "right" => -1.0,
+            d => anyhow::bail!("--curve-direction {d}: expected `left` or `right`"),
+        };
+        Ok(Some((sign / r, 1e-3 * self.cant_mm)))
+    }
 }
 
 #[derive(clap::Args)]
@@ -154,6 +184,9 @@ struct CriticalArgs {
     /// nonlinear: also run the ramp-down procedure from --v-max down to --v-min for comparison
     #[arg(long)]
     ramp: bool,
+    /// linear only: the critical speed in a curve (a steady curving state at every speed tried)
+    #[command(flatten)]
+    curve: CurveArgs,
     #[command(flatten)]
     linear: LinearArgs,
 }
@@ -537,28 +570,14 @@ fn eigen(a: &EigenArgs) -> Result<()> {
         "--speed {}: expected a speed in m/s, zero or positive",
         a.speed
     );
-    let curve = match a.curve_radius_m {
+    let curve = match a.curve.curve()? {
         None => None,
-        Some(r) => {
-            anyhow::ensure!(
-                r > 0.0,
-                "--curve-radius-m {r}: expected a radius greater than zero (m)"
-            );
-            anyhow::ensure!(
-                a.cant_mm >= 0.0,
-                "--cant-mm {}: expected zero or more",
-                a.cant_mm
-            );
-            let sign = match a.curve_direction.as_str() {
-                "left" => 1.0,
-                "right" => -1.0,
-                d => anyhow::bail!("--curve-direction {d}: expected `left` or `right`"),
-            };
+        Some((kappa, h)) => {
             anyhow::ensure!(
                 a.speed > 0.0,
                 "--speed: the curving state needs a positive speed"
             );
-            Some((sign / r, 1e-3 * a.cant_mm, a.speed))
+            Some((kappa, h, a.speed))
         }
     };
     let mut w = wagon_linear_on(&a.case, &a.linear, curve)?;
@@ -592,6 +611,10 @@ fn critical_speed(a: &CriticalArgs) -> Result<()> {
         }
     }
     match a.method.as_str() {
+        "linear" if a.curve.curve()?.is_some() => {
+            let (kappa, h) = a.curve.curve()?.unwrap();
+            curving_critical_speed(a, st.v_min, st.v_max, kappa, h)?
+        }
         "linear" => {
             let mut w = wagon_linear(&a.case, &a.linear)?;
             let step = a.v_step.unwrap_or(1.0);
@@ -620,6 +643,74 @@ fn critical_speed(a: &CriticalArgs) -> Result<()> {
         }
         m => anyhow::bail!("--method {m}: expected `linear` or `nonlinear`"),
     }
+    Ok(())
+}
+
+/// The linear critical speed in a curve: at every speed the steady curving state is found anew (a run into the
+/// curve and Newton), the grid in parallel, then bisection.
+fn curving_critical_speed(
+    a: &CriticalArgs,
+    v_min: f64,
+    v_max: f64,
+    kappa: f64,
+    h: f64,
+) -> Result<()> {
+    use rayon::prelude::*;
+    use threepiece::stability::{self, eigenvalues, max_growth};
+    let growth = |v: f64| -> Result<(f64, String)> {
+        let mut w = wagon_linear_on(&a.case, &a.linear, Some((kappa, h, v)))?;
+        let m = w.matrix(v)?;
+        let ls = eigenvalues(&m, v)?;
+        let (g, l) = max_growth(&ls);
+        let v_ = stability::eigenvector(&m, l, threepiece::layout::N_DOF);
+        Ok((g, stability::label_mode(&v_, &w.labeller()).0))
+    };
+    let step = a.v_step.unwrap_or(2.0);
+    let tol = a.tol.unwrap_or(0.01);
+    let grid = stability::speed_grid(v_min, v_max, step);
+    let on_grid: Vec<(f64, f64, String)> = grid
+        .par_iter()
+        .map(|&v| growth(v).map(|(g, l)| (v, g, l)))
+        .collect::<Result<_>>()?;
+    let mut labels: Vec<(f64, String)> = Vec::new();
+    let cs = stability::critical_speed(&grid, tol, |v| -> Result<f64> {
+        if let Some((_, g, l)) = on_grid.iter().find(|x| x.0 == v) {
+            labels.push((v, l.clone()));
+            return Ok(*g);
+        }
+        let (g, l) = growth(v)?;
+        labels.push((v, l));
+        Ok(g)
+    })?;
+    let label = cs
+        .critical_speed_m_s
+        .and_then(|vc| labels.iter().find(|x| x.0 == vc).map(|x| x.1.clone()))
+        .unwrap_or_default();
+    std::fs::create_dir_all(&a.out)?;
+    let json = serde_json::json!({
+        "case": a.case,
+        "method": "linear",
+        "track": {"curvature_1_m": kappa, "superelevation_m": h},
+        "critical_speed_m_s": cs.critical_speed_m_s,
+        "mode_label": label,
+        "tolerance_m_s": cs.tolerance_m_s,
+        "speeds_tried": cs.speeds_tried,
+        "max_real_part_1_s": cs.max_real_part,
+    });
+    write_atomic(
+        &a.out.join("critical_speed.json"),
+        &serde_json::to_string_pretty(&json)?,
+    )?;
+    log::info!(
+        "case {} in the curve (R {:.0} m, {:.0} mm): linear critical speed {} ({label}), {} speeds",
+        a.case,
+        1.0 / kappa.abs(),
+        1e3 * h,
+        cs.critical_speed_m_s
+            .map(|v| format!("{v:.2} m/s"))
+            .unwrap_or_else(|| format!("none up to {v_max} m/s")),
+        cs.speeds_tried.len()
+    );
     Ok(())
 }
 

@@ -477,3 +477,36 @@ fn speed_ramp_kinematics_are_exact() {
         );
     }
 }
+
+/// `critical-speed --curve-radius-m`: the linear critical speed about the steady curving state at every speed
+/// tried; critical_speed.json names the curve. A regression guard on the contract (the instability it finds in
+/// R 500 m is matched by a sustained small oscillation of the time simulation there, see the closing note).
+#[test]
+fn critical_speed_in_a_curve_keeps_the_contract() {
+    use std::process::Command;
+    let out = std::env::temp_dir().join(format!("threepiece-csc-{}", std::process::id()));
+    let st = Command::new(env!("CARGO_BIN_EXE_threepiece"))
+        .args([
+            "critical-speed",
+            "4.3",
+            "--curve-radius-m",
+            "500",
+            "--cant-mm",
+            "100",
+        ])
+        .args([
+            "--v-min", "4", "--v-max", "8", "--v-step", "4", "--tol", "0.5", "--out",
+        ])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("critical_speed.json")).unwrap())
+            .unwrap();
+    assert_eq!(j["method"], "linear");
+    assert!((j["track"]["curvature_1_m"].as_f64().unwrap() - 1.0 / 500.0).abs() < 1e-12);
+    assert!(j["speeds_tried"].as_array().unwrap().len() >= 2);
+    assert!(j.get("critical_speed_m_s").is_some() && j.get("mode_label").is_some());
+    std::fs::remove_dir_all(&out).ok();
+}
