@@ -104,10 +104,15 @@ struct Csr {
 
 impl Csr {
     fn new(m: &DMatrix<f64>) -> Csr {
+        Csr::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)])
+    }
+
+    /// From the entries `f(i, j)` of an `nrow` x `ncol` matrix (no dense copy needed).
+    fn from_fn(nrow: usize, ncol: usize, f: impl Fn(usize, usize) -> f64) -> Csr {
         let (mut start, mut col, mut val) = (vec![0], Vec::new(), Vec::new());
-        for i in 0..m.nrows() {
-            for j in 0..m.ncols() {
-                let v = m[(i, j)];
+        for i in 0..nrow {
+            for j in 0..ncol {
+                let v = f(i, j);
                 if v != 0.0 {
                     col.push(j);
                     val.push(v);
@@ -157,8 +162,6 @@ impl ReducedLu {
     fn new(jac: &DMatrix<f64>, gh: f64) -> ReducedLu {
         let nq = N_DOF;
         let nz = N_X - 2 * nq;
-        let a = jac.view((nq, 0), (nq, nq)).into_owned();
-        let d = jac.view((2 * nq, 0), (nz, nq)).into_owned();
         let gh2 = gh * gh;
         let mut s = DMatrix::<f64>::from_fn(nq, nq, |i, j| {
             let v = -gh * jac[(nq + i, nq + j)] - gh2 * jac[(nq + i, j)];
@@ -200,8 +203,8 @@ impl ReducedLu {
         ReducedLu {
             gh,
             lu: s.lu(),
-            a: Csr::new(&a),
-            d: Csr::new(&d),
+            a: Csr::from_fn(nq, nq, |i, j| jac[(nq + i, j)]),
+            d: Csr::from_fn(nz, nq, |i, j| jac[(2 * nq + i, j)]),
             rvz: Csr::new(&rvz),
             zinv,
             zmat: Csr::new(&zmat),

@@ -515,6 +515,19 @@ fn wagon_linear_on(
     l: &LinearArgs,
     curve: Option<(f64, f64, f64)>,
 ) -> Result<threepiece::stability::WagonLinear> {
+    let (cfg, settings) = linear_inputs(case, l)?;
+    build_linear(cfg, settings, l, curve)
+}
+
+/// The system configuration (scenario, friction pair, contact table) and the linearisation settings of a case:
+/// read and generated once, then cloned for every linearisation built from them.
+fn linear_inputs(
+    case: &str,
+    l: &LinearArgs,
+) -> Result<(
+    threepiece::system::SystemConfig,
+    threepiece::stability::LinearSettings,
+)> {
     use threepiece::scenario::Scenario;
     use threepiece::simulate;
     let sc = Scenario::load(case)?;
@@ -533,7 +546,16 @@ fn wagon_linear_on(
         wedges: l.wedges,
         sliding_velocity_m_s: l.sliding_velocity,
     };
-    let cfg = simulate::system_config(&sc, pair, &table);
+    Ok((simulate::system_config(&sc, pair, &table), settings))
+}
+
+/// Builds the linearisation (straight or curving) and applies --sliding-elements.
+fn build_linear(
+    cfg: threepiece::system::SystemConfig,
+    settings: threepiece::stability::LinearSettings,
+    l: &LinearArgs,
+    curve: Option<(f64, f64, f64)>,
+) -> Result<threepiece::stability::WagonLinear> {
     let mut w = match curve {
         None => threepiece::stability::WagonLinear::straight(cfg, settings)?,
         Some((kappa, h, v)) => {
@@ -657,8 +679,10 @@ fn curving_critical_speed(
 ) -> Result<()> {
     use rayon::prelude::*;
     use threepiece::stability::{self, eigenvalues, max_growth};
+    let (cfg, settings) = linear_inputs(&a.case, &a.linear)?;
+    // largest real part and the label of its mode, at the curving state of speed v
     let growth = |v: f64| -> Result<(f64, String)> {
-        let mut w = wagon_linear_on(&a.case, &a.linear, Some((kappa, h, v)))?;
+        let mut w = build_linear(cfg.clone(), settings, &a.linear, Some((kappa, h, v)))?;
         let m = w.matrix(v)?;
         let ls = eigenvalues(&m, v)?;
         let (g, l) = max_growth(&ls);
@@ -672,12 +696,9 @@ fn curving_critical_speed(
         .par_iter()
         .map(|&v| growth(v).map(|(g, l)| (v, g, l)))
         .collect::<Result<_>>()?;
-    let mut labels: Vec<(f64, String)> = Vec::new();
-    let cs = stability::critical_speed(&grid, tol, |v| -> Result<f64> {
-        if let Some((_, g, l)) = on_grid.iter().find(|x| x.0 == v) {
-            labels.push((v, l.clone()));
-            return Ok(*g);
-        }
+    let known: Vec<(f64, f64)> = on_grid.iter().map(|x| (x.0, x.1)).collect();
+    let mut labels: Vec<(f64, String)> = on_grid.iter().map(|x| (x.0, x.2.clone())).collect();
+    let cs = stability::critical_speed_reusing(&grid, tol, &known, |v| -> Result<f64> {
         let (g, l) = growth(v)?;
         labels.push((v, l));
         Ok(g)
@@ -949,10 +970,7 @@ fn run_case(a: &RunArgs) -> Result<()> {
     };
     let mut lines: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     for (k, (res, &(pair, speed))) in results.into_iter().zip(&variants).enumerate() {
-        let (hist, summary, err) = match res {
-            Ok((h, s)) => (h, s, None),
-            Err((h, s, e)) => (h, s, Some(e)),
-        };
+        let (hist, summary, err) = simulate::outcome(res);
         let dir = if sc.speeds.len() > 1 {
             a.out.join(format!("mu_{}_{}_v{}", pair.0, pair.1, speed))
         } else if sc.adapter_pairs.len() > 1 {

@@ -87,6 +87,14 @@ fn check(info: &ParamInfo, value: f64, file: &Path) -> Result<(), ParamError> {
     }
 }
 
+/// Reads a text file (parameters, scenario, friction); the error names the file.
+pub fn read_file(path: &Path) -> Result<String, ParamError> {
+    std::fs::read_to_string(path).map_err(|error| ParamError::Io {
+        file: path.to_path_buf(),
+        error,
+    })
+}
+
 /// Parses TOML text into a table; `file` names it in the error.
 pub(crate) fn parse_table(text: &str, file: &Path) -> Result<toml::Table, ParamError> {
     text.parse()
@@ -167,10 +175,7 @@ impl Params {
 
     /// Reads and validates a parameter file.
     pub fn load(path: &Path) -> Result<Params, ParamError> {
-        let text = std::fs::read_to_string(path).map_err(|error| ParamError::Io {
-            file: path.to_path_buf(),
-            error,
-        })?;
+        let text = read_file(path)?;
         Self::from_toml_str(&text, path)
     }
 

@@ -230,10 +230,7 @@ impl Scenario {
                 known: BUILTIN.iter().map(|b| b.0).collect::<Vec<_>>().join(", "),
             });
         }
-        let text = std::fs::read_to_string(path).map_err(|error| ParamError::Io {
-            file: path.to_path_buf(),
-            error,
-        })?;
+        let text = crate::params::read_file(path)?;
         Self::from_toml_str(&text, path, path.parent().unwrap_or(Path::new(".")))
     }
 

@@ -105,6 +105,17 @@ pub fn default_table(r0: f64) -> Result<ContactTable, table::TableError> {
     )
 }
 
+/// What a run left in either case: its history and summary, with the error when it failed.
+pub type RunOutcome = Result<(History, RunSummary), (History, RunSummary, RunError)>;
+
+/// A run's history and summary, and its error if it failed (a failed run keeps what it computed).
+pub fn outcome(res: RunOutcome) -> (History, RunSummary, Option<RunError>) {
+    match res {
+        Ok((h, s)) => (h, s, None),
+        Err((h, s, e)) => (h, s, Some(e)),
+    }
+}
+
 /// The system of one variant (adapter friction pair) of a scenario.
 pub fn system_config(sc: &Scenario, pair: (f64, f64), table: &ContactTable) -> SystemConfig {
     let mut friction = sc.friction;
@@ -135,7 +146,7 @@ pub fn run_variant(
     distance: f64,
     opts: &Options,
     progress: Option<&indicatif::ProgressBar>,
-) -> Result<(History, RunSummary), (History, RunSummary, RunError)> {
+) -> RunOutcome {
     run_variant_at(sc, pair, sc.speed, None, table, distance, opts, progress)
 }
 
@@ -151,7 +162,7 @@ pub fn run_variant_at(
     distance: f64,
     opts: &Options,
     progress: Option<&indicatif::ProgressBar>,
-) -> Result<(History, RunSummary), (History, RunSummary, RunError)> {
+) -> RunOutcome {
     let mut cfg = system_config(sc, pair, table);
     cfg.speed = speed;
     let layout = ElementLayout::new();

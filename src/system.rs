@@ -97,19 +97,7 @@ fn linear_eval(
     c_sliding: f64,
 ) -> crate::friction::FrictionEval {
     let id = nalgebra::Matrix2::identity();
-    let mut e = crate::friction::FrictionEval {
-        force: Vec2::zeros(),
-        z_dot: Vec2::zeros(),
-        mode: if stuck { Mode::Stick } else { Mode::Slip },
-        df_dd: nalgebra::Matrix2::zeros(),
-        df_dv: nalgebra::Matrix2::zeros(),
-        df_dz: nalgebra::Matrix2::zeros(),
-        df_dn: Vec2::zeros(),
-        dzdot_dd: nalgebra::Matrix2::zeros(),
-        dzdot_dv: nalgebra::Matrix2::zeros(),
-        dzdot_dz: nalgebra::Matrix2::zeros(),
-        dzdot_dn: Vec2::zeros(),
-    };
+    let mut e = crate::friction::FrictionEval::zero(if stuck { Mode::Stick } else { Mode::Slip });
     if stuck {
         let (k, c) = law.stuck_stiffness_damping();
         e.df_dd = k * id;
@@ -159,6 +147,8 @@ pub struct System {
     g_rows: Vec<Vec<(usize, usize)>>,
     /// per adapter (0..8) and wedge (8..16) element: the columns where its rows of G are structurally nonzero
     fr_cols: Vec<Vec<usize>>,
+    /// dense G for the Jacobian's element products
+    gd: DMatrix<f64>,
     df_dq: Sparse,
     df_dqd: Sparse,
     pub observed: Observed,
@@ -319,6 +309,7 @@ impl System {
             g,
             g_rows,
             fr_cols,
+            gd: DMatrix::zeros(N_ELEMENTS, N_DOF),
             df_dq,
             df_dqd,
             observed: Observed::default(),
@@ -635,8 +626,10 @@ impl System {
             .for_each(|r, c, v| jac[(N_DOF + r, c)] += v / m[r]);
         self.df_dqd
             .for_each(|r, c, v| jac[(N_DOF + r, N_DOF + c)] += v / m[r]);
-        // dense copy of G for the element products (112 x 66)
-        let gd = self.g.to_dense();
+        // dense copy of G for the element products (112 x 66), into a buffer kept between calls
+        let mut gd = std::mem::take(&mut self.gd);
+        gd.fill(0.0);
+        self.g.for_each(|r, c, v| gd[(r, c)] = v);
         let fr = self.cfg.friction;
         for k in 0..8 {
             let a = self.layout.adapters[k];
@@ -697,6 +690,7 @@ impl System {
                 &self.fr_cols[8 + k],
             );
         }
+        self.gd = gd;
         // wheel/rail contact: central differences in each wheelset's 12 coordinates
         for ws in 0..4 {
             let b = self.wheelset_body[ws];

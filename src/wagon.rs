@@ -22,7 +22,13 @@ pub struct Sparse {
 }
 
 impl Sparse {
-    fn new(nrow: usize, ncol: usize, colind: &'static [usize], row: &'static [usize]) -> Sparse {
+    /// An all-zero matrix with a generated output's CSC pattern.
+    pub(crate) fn new(
+        nrow: usize,
+        ncol: usize,
+        colind: &'static [usize],
+        row: &'static [usize],
+    ) -> Sparse {
         Sparse {
             nrow,
             ncol,

@@ -403,10 +403,7 @@ impl FrictionParams {
 
     /// Reads a friction parameter file.
     pub fn load(path: &Path) -> Result<Self, ParamError> {
-        let text = std::fs::read_to_string(path).map_err(|error| ParamError::Io {
-            file: path.to_path_buf(),
-            error,
-        })?;
+        let text = crate::params::read_file(path)?;
         Self::from_toml_str(&text, path)
     }
 

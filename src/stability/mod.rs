@@ -488,6 +488,17 @@ pub struct CriticalSpeed {
 pub fn critical_speed<E>(
     grid: &[f64],
     tol: f64,
+    growth: impl FnMut(f64) -> Result<f64, E>,
+) -> Result<CriticalSpeed, E> {
+    critical_speed_reusing(grid, tol, &[], growth)
+}
+
+/// As [`critical_speed`], with the largest real parts at some speeds already known (`known`: (speed, growth),
+/// typically the grid computed in parallel beforehand): those are taken, `growth` is called for the others.
+pub fn critical_speed_reusing<E>(
+    grid: &[f64],
+    tol: f64,
+    known: &[(f64, f64)],
     mut growth: impl FnMut(f64) -> Result<f64, E>,
 ) -> Result<CriticalSpeed, E> {
     let mut out = CriticalSpeed {
@@ -497,7 +508,10 @@ pub fn critical_speed<E>(
         tolerance_m_s: tol,
     };
     let mut eval = |v: f64, out: &mut CriticalSpeed| -> Result<f64, E> {
-        let g = growth(v)?;
+        let g = match known.iter().find(|k| k.0 == v) {
+            Some(k) => k.1,
+            None => growth(v)?,
+        };
         out.speeds_tried.push(v);
         out.max_real_part.push(g);
         Ok(g)
@@ -863,16 +877,12 @@ pub fn linear_study(
         .collect::<Result<_, _>>()?;
     let locus: Vec<(f64, Vec<Complex<f64>>)> = parts.into_iter().flatten().collect();
     // bracket on the grid already computed, then bisect
-    let mut it = locus.iter();
-    let critical = critical_speed(&grid, tol, |v| -> Result<f64, StabilityError> {
-        match it.find(|(s, _)| *s == v) {
-            Some((_, ls)) => Ok(max_growth(ls).0),
-            None => {
-                let a = w.matrix(v)?;
-                Ok(max_growth(&eigenvalues(&a, v)?).0)
-            }
-        }
-    })?;
+    let known: Vec<(f64, f64)> = locus.iter().map(|(v, ls)| (*v, max_growth(ls).0)).collect();
+    let critical =
+        critical_speed_reusing(&grid, tol, &known, |v| -> Result<f64, StabilityError> {
+            let a = w.matrix(v)?;
+            Ok(max_growth(&eigenvalues(&a, v)?).0)
+        })?;
     let (mut mode_label, mut mode_freq_hz) = (String::new(), None);
     if let Some(vc) = critical.critical_speed_m_s {
         let a = w.matrix(vc)?;

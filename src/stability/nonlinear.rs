@@ -12,7 +12,7 @@
 use crate::contact::table::ContactTable;
 use crate::integrate::Options;
 use crate::scenario::Scenario;
-use crate::simulate::{run_variant_at, History};
+use crate::simulate::{outcome, run_variant_at, History};
 use crate::system::Ramp;
 use rayon::prelude::*;
 
@@ -88,10 +88,8 @@ pub fn hunt_run(
     opts: &Options,
 ) -> HuntRun {
     let res = run_variant_at(sc, pair, speed, None, table, sc.distance, opts, None);
-    let (hist, summary, error) = match res {
-        Ok((h, s)) => (h, s, None),
-        Err((h, s, e)) => (h, s, Some(e.to_string())),
-    };
+    let (hist, summary, error) = outcome(res);
+    let error = error.map(|e| e.to_string());
     let (hunting, a_end, a_before, f) = judge(&hist, sc);
     log::info!(
         "{} {}/{} at {speed:.3} m/s: {} (amplitude {:.2} mm, before {:.2} mm, {f:.2} Hz){}",
@@ -263,10 +261,8 @@ pub fn ramp_down(
         opts,
         None,
     );
-    let (hist, summary, error) = match res {
-        Ok((h, s)) => (h, s, None),
-        Err((h, s, e)) => (h, s, Some(e.to_string())),
-    };
+    let (hist, summary, error) = outcome(res);
+    let error = error.map(|e| e.to_string());
     let (s, t, y, v) = (
         hist.column("s_m").unwrap_or_default(),
         hist.column("t_s").unwrap_or_default(),

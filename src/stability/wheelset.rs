@@ -4,6 +4,7 @@
 use super::{Labeller, StabilityError};
 use crate::layout::Dof;
 use crate::params::{parse_values, ParamError};
+use crate::wagon::Sparse;
 use nalgebra::DMatrix;
 use std::path::Path;
 use threepiece_generated::wheelset as gen;
@@ -15,17 +16,6 @@ pub struct SingleWheelset {
 }
 
 const BUILTIN: &str = include_str!("../../params/wheelset.toml");
-
-/// Dense matrix of a generated CSC output.
-fn dense(nrow: usize, ncol: usize, colind: &[usize], row: &[usize], v: &[f64]) -> DMatrix<f64> {
-    let mut m = DMatrix::zeros(nrow, ncol);
-    for c in 0..ncol {
-        for k in colind[c]..colind[c + 1] {
-            m[(row[k], c)] = v[k];
-        }
-    }
-    m
-}
 
 impl SingleWheelset {
     /// The shipped parameters (`params/wheelset.toml`).
@@ -41,10 +31,7 @@ impl SingleWheelset {
     }
 
     pub fn load(path: &Path) -> Result<SingleWheelset, ParamError> {
-        let text = std::fs::read_to_string(path).map_err(|error| ParamError::Io {
-            file: path.to_path_buf(),
-            error,
-        })?;
+        let text = crate::params::read_file(path)?;
         Self::from_toml_str(&text, path)
     }
 
@@ -91,9 +78,14 @@ impl SingleWheelset {
         );
         use gen::forces_jac as fj;
         use gen::mass_matrix as mm;
-        let m = dense(2, 2, &mm::MASS_COLIND, &mm::MASS_ROW, &mass);
-        let kq = dense(2, 2, &fj::DF_DQ_COLIND, &fj::DF_DQ_ROW, &dq);
-        let kv = dense(2, 2, &fj::DF_DQD_COLIND, &fj::DF_DQD_ROW, &dqd);
+        let dense = |colind: &'static [usize], row: &'static [usize], v: &[f64]| {
+            let mut sp = Sparse::new(2, 2, colind, row);
+            sp.values.copy_from_slice(v);
+            sp.to_dense()
+        };
+        let m = dense(&mm::MASS_COLIND, &mm::MASS_ROW, &mass);
+        let kq = dense(&fj::DF_DQ_COLIND, &fj::DF_DQ_ROW, &dq);
+        let kv = dense(&fj::DF_DQD_COLIND, &fj::DF_DQD_ROW, &dqd);
         let mut a = DMatrix::zeros(4, 4);
         for i in 0..2 {
             a[(i, 2 + i)] = 1.0;
