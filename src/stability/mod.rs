@@ -65,6 +65,20 @@ pub struct LinearSettings {
     pub sliding_velocity_m_s: f64,
 }
 
+impl LinearSettings {
+    /// A positive sliding velocity amplitude (the equivalent damping divides by it).
+    pub fn check(&self) -> Result<(), StabilityError> {
+        if self.sliding_velocity_m_s > 0.0 && self.sliding_velocity_m_s.is_finite() {
+            Ok(())
+        } else {
+            Err(StabilityError::Invalid(format!(
+                "sliding velocity amplitude {} m/s: expected a positive value",
+                self.sliding_velocity_m_s
+            )))
+        }
+    }
+}
+
 impl Default for LinearSettings {
     fn default() -> Self {
         LinearSettings {
@@ -558,12 +572,7 @@ impl WagonLinear {
         mut cfg: SystemConfig,
         settings: LinearSettings,
     ) -> Result<WagonLinear, StabilityError> {
-        if !(settings.sliding_velocity_m_s > 0.0) {
-            return Err(StabilityError::Invalid(format!(
-                "sliding velocity amplitude {} m/s: expected a positive value",
-                settings.sliding_velocity_m_s
-            )));
-        }
+        settings.check()?;
         let b0 = cfg
             .params
             .get("wheelset.contact_semi_spacing")
@@ -600,6 +609,7 @@ impl WagonLinear {
         speed: f64,
     ) -> Result<(WagonLinear, f64), StabilityError> {
         use crate::track::Section;
+        settings.check()?;
         if !(speed > 0.0) {
             return Err(StabilityError::Invalid(format!(
                 "curving linearisation at {speed} m/s: expected a positive speed"
@@ -739,6 +749,7 @@ impl WagonLinear {
         Ok(r)
     }
 
+    /// The linear elements of `settings` at the equilibrium's adapter normal forces.
     fn elements(
         sys: &System,
         settings: &LinearSettings,
