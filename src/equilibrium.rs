@@ -233,7 +233,7 @@ fn finish(
         wheel_loads[i] = -s.wheel_vertical * e[w + comp::WHEEL_CZ];
     }
     for (i, &a) in layout.adapters.iter().enumerate() {
-        adapter_loads[i] = e[a + comp::ADAPTER_NORMAL];
+        adapter_loads[i] = e[a + comp::ADAPTER_NORMAL_FORCE];
     }
     Equilibrium {
         q,

@@ -8,10 +8,10 @@
 
 use threepiece_generated::wagon as gen;
 
-/// Number of bodies.
-pub const N_BODIES: usize = 11;
-/// Degrees of freedom (length of q and of qd).
-pub const N_DOF: usize = 66;
+/// Number of bodies (from the model).
+pub const N_BODIES: usize = gen::N_BODIES;
+/// Degrees of freedom (length of q and of qd; from the model).
+pub const N_DOF: usize = gen::N_DOF;
 /// Length of the state vector [q, qd] of the smooth model.
 pub const N_STATE: usize = 2 * N_DOF;
 /// Length of the element vector e.
@@ -20,6 +20,26 @@ pub const N_ELEMENTS: usize = gen::ELEMENTS_NAMES.len();
 pub const N_PARAMS: usize = gen::N_PARAMS;
 /// Number of track inputs (4 per body).
 pub const N_TRACK: usize = 4 * N_BODIES;
+
+/// The wheelsets' bodies, leading first.
+pub const WHEELSETS: [usize; 4] = [
+    body::WHEELSET_1,
+    body::WHEELSET_2,
+    body::WHEELSET_3,
+    body::WHEELSET_4,
+];
+/// The bolsters' bodies, per truck (leading first).
+pub const BOLSTERS: [usize; 2] = [body::BOLSTER_1, body::BOLSTER_2];
+/// The side frames' bodies, per truck (leading first), left then right.
+pub const SIDEFRAMES: [[usize; 2]; 2] = [
+    [body::SIDEFRAME_1L, body::SIDEFRAME_1R],
+    [body::SIDEFRAME_2L, body::SIDEFRAME_2R],
+];
+
+/// Index in q of body `body`'s (a [`body`] index) degree of freedom `d`.
+pub const fn dof(body: usize, d: Dof) -> usize {
+    6 * body + d as usize
+}
 
 /// A body's degree of freedom, in the order of q.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -81,21 +101,12 @@ pub struct ElementLayout {
 
 impl ElementLayout {
     pub fn new() -> Self {
-        let first = |names: &[&str], comp: &str| -> Vec<usize> {
-            names
-                .iter()
-                .map(|n| {
-                    element_index(&format!("{n}.{comp}"))
-                        .expect("generated element names are consistent")
-                })
-                .collect()
-        };
         ElementLayout {
-            adapters: first(&gen::ELEMENTS_ADAPTERS, "dx"),
-            wedges: first(&gen::ELEMENTS_WEDGES, "dx"),
-            wheels: first(&gen::ELEMENTS_WHEELS, "cx"),
-            bowls: first(&gen::ELEMENTS_BOWLS, "yaw"),
-            side_bearers: first(&gen::ELEMENTS_SIDE_BEARERS, "dx"),
+            adapters: comp::ADAPTERS.to_vec(),
+            wedges: comp::WEDGES.to_vec(),
+            wheels: comp::WHEELS.to_vec(),
+            bowls: comp::BOWLS.to_vec(),
+            side_bearers: comp::SIDE_BEARERS.to_vec(),
         }
     }
 
@@ -126,31 +137,12 @@ impl Default for ElementLayout {
     }
 }
 
-/// Offsets of the components inside one element.
-pub mod comp {
-    pub const ADAPTER_DX: usize = 0;
-    pub const ADAPTER_DY: usize = 1;
-    pub const ADAPTER_DZ: usize = 2;
-    pub const ADAPTER_NORMAL: usize = 3;
-    pub const WEDGE_DX: usize = 0;
-    pub const WEDGE_DY: usize = 1;
-    pub const WEDGE_DZ: usize = 2;
-    pub const WEDGE_DX_INNER: usize = 3;
-    pub const WEDGE_DX_OUTER: usize = 4;
-    pub const BOWL_YAW: usize = 0;
-    pub const BOWL_NORMAL: usize = 1;
-    pub const SIDE_BEARER_DX: usize = 0;
-    pub const SIDE_BEARER_DY: usize = 1;
-    pub const SIDE_BEARER_DZ: usize = 2;
-    pub const SIDE_BEARER_NORMAL: usize = 3;
-    pub const WHEEL_CX: usize = 0;
-    pub const WHEEL_CY: usize = 1;
-    pub const WHEEL_CZ: usize = 2;
-    pub const WHEEL_Y: usize = 3;
-    pub const WHEEL_Z: usize = 4;
-    pub const WHEEL_ROLL: usize = 5;
-    pub const WHEEL_YAW: usize = 6;
-}
+/// Index of each body in the state vector (`body::WHEELSET_1`), emitted from the model.
+pub use gen::body;
+/// Offsets of the components inside one element (`ADAPTER_NORMAL_FORCE`, `WHEEL_CY`, ...), emitted from the model.
+pub use gen::element as comp;
+/// Index of each parameter in the parameter vector (`param::WHEELSET_WHEEL_RADIUS`), emitted from the model.
+pub use gen::param;
 
 /// Swap the side letter of a left/right name: `sideframe_1L` <-> `sideframe_1R`, `wheel_2R.cy` -> `wheel_2L.cy`.
 pub fn mirror_name(name: &str) -> String {
@@ -280,7 +272,7 @@ mod tests {
                     (comp::ADAPTER_DX, "dx"),
                     (comp::ADAPTER_DY, "dy"),
                     (comp::ADAPTER_DZ, "dz"),
-                    (comp::ADAPTER_NORMAL, "normal_force"),
+                    (comp::ADAPTER_NORMAL_FORCE, "normal_force"),
                 ],
             ),
             (
@@ -307,7 +299,10 @@ mod tests {
             ),
             (
                 &gen::ELEMENTS_BOWL_COMPONENTS,
-                &[(comp::BOWL_YAW, "yaw"), (comp::BOWL_NORMAL, "normal_force")],
+                &[
+                    (comp::BOWL_YAW, "yaw"),
+                    (comp::BOWL_NORMAL_FORCE, "normal_force"),
+                ],
             ),
             (
                 &gen::ELEMENTS_SIDE_BEARER_COMPONENTS,
@@ -315,7 +310,7 @@ mod tests {
                     (comp::SIDE_BEARER_DX, "dx"),
                     (comp::SIDE_BEARER_DY, "dy"),
                     (comp::SIDE_BEARER_DZ, "dz"),
-                    (comp::SIDE_BEARER_NORMAL, "normal_force"),
+                    (comp::SIDE_BEARER_NORMAL_FORCE, "normal_force"),
                 ],
             ),
         ];
@@ -324,6 +319,73 @@ mod tests {
             for &(k, n) in offsets {
                 assert_eq!(names[k], n);
             }
+        }
+    }
+
+    /// The emitted seam agrees with the model's names: every element start plus every component offset names
+    /// `<element>.<component>` in the element vector, the body indices name the bodies, the parameter indices the
+    /// parameters, and N_DOF is six coordinates per body.
+    #[test]
+    #[allow(clippy::type_complexity)]
+    fn the_emitted_layout_matches_the_model() {
+        let groups: [(&[usize], &[&str], &[&str]); 5] = [
+            (
+                &comp::ADAPTERS,
+                &gen::ELEMENTS_ADAPTERS,
+                &gen::ELEMENTS_ADAPTER_COMPONENTS,
+            ),
+            (
+                &comp::WEDGES,
+                &gen::ELEMENTS_WEDGES,
+                &gen::ELEMENTS_WEDGE_COMPONENTS,
+            ),
+            (
+                &comp::WHEELS,
+                &gen::ELEMENTS_WHEELS,
+                &gen::ELEMENTS_WHEEL_COMPONENTS,
+            ),
+            (
+                &comp::BOWLS,
+                &gen::ELEMENTS_BOWLS,
+                &gen::ELEMENTS_BOWL_COMPONENTS,
+            ),
+            (
+                &comp::SIDE_BEARERS,
+                &gen::ELEMENTS_SIDE_BEARERS,
+                &gen::ELEMENTS_SIDE_BEARER_COMPONENTS,
+            ),
+        ];
+        let mut covered = 0;
+        for (starts, members, comps) in groups {
+            assert_eq!(starts.len(), members.len());
+            for (&s, m) in starts.iter().zip(members) {
+                for (k, c) in comps.iter().enumerate() {
+                    assert_eq!(gen::ELEMENTS_NAMES[s + k], format!("{m}.{c}"));
+                    covered += 1;
+                }
+            }
+        }
+        assert_eq!(
+            covered, N_ELEMENTS,
+            "every element component belongs to one group"
+        );
+        for (i, b) in gen::BODIES.iter().enumerate() {
+            assert_eq!(dof_index(b, Dof::X), Some(6 * i));
+        }
+        assert_eq!((body::CARBODY, body::WHEELSET_4), (0, N_BODIES - 1));
+        assert_eq!(gen::BODIES[body::SIDEFRAME_2L], "sideframe_2L");
+        assert_eq!(N_DOF, 6 * N_BODIES);
+        assert_eq!(gen::STATE_NAMES.len(), N_DOF);
+        for (idx, name) in [
+            (param::WHEELSET_WHEEL_RADIUS, "wheelset.wheel_radius"),
+            (
+                param::WHEELSET_CONTACT_SEMI_SPACING,
+                "wheelset.contact_semi_spacing",
+            ),
+            (param::CARBODY_MASS, "carbody.mass"),
+            (param::SIDE_BEARER_PRELOAD, "side_bearer.preload"),
+        ] {
+            assert_eq!(gen::PARAMS[idx].name, name);
         }
     }
 }

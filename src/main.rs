@@ -598,7 +598,7 @@ fn equilibrium_report(set: &str, out: &Path) -> Result<()> {
     let mut so = std::io::stdout().lock();
     writeln!(so, "{} ({}): weight {:.1} kN, wheel loads sum {:.1} kN, each {:.2} kN, adapter loads {:.2} kN; car body sinks {:.1} mm; {} Newton iterations -> {}",
         set, params.source.display(), weight / 1e3, sum / 1e3, eq.wheel_loads[0] / 1e3, eq.adapter_loads[0] / 1e3,
-        -1e3 * eq.q[layout::dof_index("carbody", layout::Dof::Z).unwrap()], eq.iterations, path.display())?;
+        -1e3 * eq.q[layout::dof(layout::body::CARBODY, layout::Dof::Z)], eq.iterations, path.display())?;
     Ok(())
 }
 

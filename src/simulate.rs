@@ -135,7 +135,7 @@ pub fn default_table(r0: f64) -> Result<ContactTable, table::TableError> {
 /// wheelset's yaw by the simulation.
 pub fn scenario_table(sc: &crate::scenario::Scenario) -> Result<ContactTable, table::TableError> {
     use crate::scenario::RailChoice;
-    let r0 = sc.params.get("wheelset.wheel_radius").unwrap_or(0.425);
+    let r0 = sc.params.values[crate::layout::param::WHEELSET_WHEEL_RADIUS];
     let c = sc.contact;
     if c == crate::scenario::ContactSettings::default() {
         return default_table(r0);
@@ -293,8 +293,9 @@ pub fn run_variant_at(
     }
     header.push("carbody_lat_acc_m_s2".into());
     hist.header = header;
-    let ws_y: Vec<usize> = (1..=4)
-        .map(|w| crate::layout::dof_index(&format!("wheelset_{w}"), crate::layout::Dof::Y).unwrap())
+    let ws_y: Vec<usize> = crate::layout::WHEELSETS
+        .iter()
+        .map(|&w| crate::layout::dof(w, crate::layout::Dof::Y))
         .collect();
     let duration = match ramp {
         None => distance / speed,

@@ -19,7 +19,7 @@ use crate::contact::table::{ContactTable, TableError};
 use crate::contact::wheel::{Side, WheelContact, WheelInput};
 use crate::equilibrium::{self, EquilibriumError, StandIns};
 use crate::friction::{ElementJac, FrictionParams, Mode, Vec2};
-use crate::layout::{comp, dof_index, Dof, ElementLayout, N_DOF, N_ELEMENTS};
+use crate::layout::{comp, param, ElementLayout, N_DOF, N_ELEMENTS};
 use crate::params::Params;
 use crate::track::{Irregularities, Track};
 use crate::wagon::{Sparse, TrackInputs, Wagon};
@@ -307,12 +307,8 @@ pub(crate) fn side_bearer_inputs(e: &[f64; N_ELEMENTS], b: usize) -> [f64; 4] {
         e[b + comp::SIDE_BEARER_DX],
         e[b + comp::SIDE_BEARER_DY],
         e[b + comp::SIDE_BEARER_DZ],
-        e[b + comp::SIDE_BEARER_NORMAL],
+        e[b + comp::SIDE_BEARER_NORMAL_FORCE],
     ]
-}
-
-fn body_index(name: &str) -> usize {
-    dof_index(name, Dof::X).expect("body") / 6
 }
 
 impl System {
@@ -322,8 +318,8 @@ impl System {
         let p = &cfg.params;
         if let crate::friction::SideBearerKind::Gapped { .. } = cfg.friction.side_bearer.kind {
             let (kz, pre) = (
-                p.get("side_bearer.kz").unwrap_or(0.0),
-                p.get("side_bearer.preload").unwrap_or(0.0),
+                p.values[param::SIDE_BEARER_KZ],
+                p.values[param::SIDE_BEARER_PRELOAD],
             );
             if kz != 0.0 || pre != 0.0 {
                 return Err(SystemError::Config(format!(
@@ -334,8 +330,8 @@ impl System {
             }
         }
         let (ab, af) = (
-            p.get("geometry.truck_semi_spacing").unwrap(),
-            p.get("geometry.axle_half_spacing").unwrap(),
+            p.values[param::GEOMETRY_TRUCK_SEMI_SPACING],
+            p.values[param::GEOMETRY_AXLE_HALF_SPACING],
         );
         let stations = [
             0.0,
@@ -356,10 +352,9 @@ impl System {
             cfg.wheel_rail_mu,
             crate::contact::hertz::Material::STEEL,
         );
-        let b0 = p.get("wheelset.contact_semi_spacing").unwrap();
-        let r0 = p.get("wheelset.wheel_radius").unwrap();
-        let wheelset_body: [usize; 4] =
-            std::array::from_fn(|ws| body_index(&format!("wheelset_{}", ws + 1)));
+        let b0 = p.values[param::WHEELSET_CONTACT_SEMI_SPACING];
+        let r0 = p.values[param::WHEELSET_WHEEL_RADIUS];
+        let wheelset_body: [usize; 4] = crate::layout::WHEELSETS;
         let layout = ElementLayout::new();
         let wedge_front: [bool; 8] =
             std::array::from_fn(|k| layout.wedge_names()[k].ends_with("front"));
@@ -387,7 +382,7 @@ impl System {
                 union(&[
                     a + comp::ADAPTER_DX,
                     a + comp::ADAPTER_DY,
-                    a + comp::ADAPTER_NORMAL,
+                    a + comp::ADAPTER_NORMAL_FORCE,
                 ])
             })
             .collect();
@@ -403,14 +398,14 @@ impl System {
             layout
                 .bowls
                 .iter()
-                .map(|&b| union(&[b + comp::BOWL_YAW, b + comp::BOWL_NORMAL])),
+                .map(|&b| union(&[b + comp::BOWL_YAW, b + comp::BOWL_NORMAL_FORCE])),
         );
         fr_cols.extend(layout.side_bearers.iter().map(|&b| {
             union(&[
                 b + comp::SIDE_BEARER_DX,
                 b + comp::SIDE_BEARER_DY,
                 b + comp::SIDE_BEARER_DZ,
-                b + comp::SIDE_BEARER_NORMAL,
+                b + comp::SIDE_BEARER_NORMAL_FORCE,
             ])
         }));
         let mut sys = System {
@@ -702,7 +697,7 @@ impl System {
                 self.e_dot[a + comp::ADAPTER_DY],
             );
             let z = Vec2::new(x[Z0 + 2 * k], x[Z0 + 2 * k + 1]);
-            let n = self.e[a + comp::ADAPTER_NORMAL];
+            let n = self.e[a + comp::ADAPTER_NORMAL_FORCE];
             let ev = fr.adapter.eval(d, v, z, n);
             let st = fr.clearance.eval(d, v);
             fe[a + comp::ADAPTER_DX] = ev.force[0] + st.force[0];
@@ -747,7 +742,7 @@ impl System {
             let ev = fr.bowl.eval(
                 self.e[b + comp::BOWL_YAW],
                 self.e_dot[b + comp::BOWL_YAW],
-                self.e[b + comp::BOWL_NORMAL],
+                self.e[b + comp::BOWL_NORMAL_FORCE],
                 Vec2::new(x[zc], x[zc + 1]),
             );
             fe[b + comp::BOWL_YAW] = ev.moment;
@@ -756,7 +751,7 @@ impl System {
             if observe {
                 let o = &mut self.observed;
                 o.bowl_moment[k] = ev.moment;
-                o.bowl_load[k] = self.e[b + comp::BOWL_NORMAL].max(0.0);
+                o.bowl_load[k] = self.e[b + comp::BOWL_NORMAL_FORCE].max(0.0);
                 o.bowl_mode[k] = Some(ev.mode);
             }
         }
@@ -844,7 +839,7 @@ impl System {
             let v = Vec2::new(self.e_dot[rows[0]], self.e_dot[rows[1]]);
             let zc = Z_ADAPTER + 2 * k;
             let z = Vec2::new(x[zc], x[zc + 1]);
-            let n = self.e[a + comp::ADAPTER_NORMAL];
+            let n = self.e[a + comp::ADAPTER_NORMAL_FORCE];
             let ej = match &self.linear {
                 Some(l) => adapter_jac(
                     &linear_eval(
@@ -864,7 +859,7 @@ impl System {
                 &gd,
                 &m,
                 rows,
-                [rows[0], rows[1], a + comp::ADAPTER_NORMAL],
+                [rows[0], rows[1], a + comp::ADAPTER_NORMAL_FORCE],
                 zc,
                 &ej,
                 &self.fr_cols[k],
@@ -894,7 +889,7 @@ impl System {
             let (psi, rate, n) = (
                 self.e[b + comp::BOWL_YAW],
                 self.e_dot[b + comp::BOWL_YAW],
-                self.e[b + comp::BOWL_NORMAL],
+                self.e[b + comp::BOWL_NORMAL_FORCE],
             );
             let z = Vec2::new(x[zc], x[zc + 1]);
             let ev = match (&self.linear, &fr.bowl.law) {
@@ -909,7 +904,7 @@ impl System {
                 &gd,
                 &m,
                 [b + comp::BOWL_YAW],
-                [b + comp::BOWL_YAW, b + comp::BOWL_NORMAL],
+                [b + comp::BOWL_YAW, b + comp::BOWL_NORMAL_FORCE],
                 zc,
                 &ev.jac,
                 &self.fr_cols[16 + k],
@@ -944,7 +939,12 @@ impl System {
                 &gd,
                 &m,
                 rows,
-                [rows[0], rows[1], rows[2], b + comp::SIDE_BEARER_NORMAL],
+                [
+                    rows[0],
+                    rows[1],
+                    rows[2],
+                    b + comp::SIDE_BEARER_NORMAL_FORCE,
+                ],
                 zc,
                 &ev.jac,
                 &self.fr_cols[18 + k],

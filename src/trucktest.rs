@@ -20,7 +20,7 @@
 
 use crate::equilibrium::{self, EquilibriumError, StandIns};
 use crate::friction::{FrictionParams, Mode, SlopeMode, Vec2};
-use crate::layout::{comp, dof_index, Dof, ElementLayout, N_DOF, N_ELEMENTS};
+use crate::layout::{comp, param, Dof, ElementLayout, N_DOF, N_ELEMENTS};
 use crate::params::Params;
 use crate::system::{side_bearer_inputs, wedge_inputs};
 use crate::wagon::{TrackInputs, Wagon};
@@ -98,21 +98,16 @@ pub fn run(
         &StandIns::default(),
     )?;
     let layout = ElementLayout::new();
-    let bolster = format!("bolster_{truck}");
-    let yaw = dof_index(&bolster, Dof::Yaw).expect("bolster");
+    let yaw = crate::layout::dof(crate::layout::BOLSTERS[truck - 1], Dof::Yaw);
     // the imposed motion per unit angle
     let mut dq = [0.0; N_DOF];
     dq[yaw] = 1.0;
-    let get = |n: &str| {
-        params
-            .get(n)
-            .ok_or_else(|| TruckTestError::Invalid(format!("parameter {n} missing")))
-    };
-    let b = get("nest.semi_spacing")?;
+    let get = |i: usize| params.values[i];
+    let b = get(param::NEST_SEMI_SPACING);
     let (x_w, r_f, y_sb) = (
-        get("wedge.half_spacing_x")?,
+        get(param::WEDGE_HALF_SPACING_X),
         friction.bowl.radius,
-        get("side_bearer.semi_spacing")?,
+        get(param::SIDE_BEARER_SEMI_SPACING),
     );
     // elements of this truck: wedges (warp) or bowl and side bearers (rotation)
     let tag = format!("_{truck}");
@@ -127,11 +122,11 @@ pub fn run(
         .collect();
     let lever = match test {
         RigTest::Warp => {
-            for (side, sgn) in [("L", 1.0), ("R", -1.0)] {
-                let i = dof_index(&format!("sideframe_{truck}{side}"), Dof::X).expect("side frame");
+            for (&frame, sgn) in crate::layout::SIDEFRAMES[truck - 1].iter().zip([1.0, -1.0]) {
+                let i = crate::layout::dof(frame, Dof::X);
                 dq[i] = -sgn * b;
             }
-            x_w.max(0.5 * get("wedge.face_width")?)
+            x_w.max(0.5 * get(param::WEDGE_FACE_WIDTH))
         }
         RigTest::Rotation => y_sb.max(r_f),
     };
@@ -189,7 +184,7 @@ pub fn run(
         loop_energy: 0.0,
         max_moment: 0.0,
         axle_load: 0.0,
-        wheelbase: 2.0 * get("geometry.axle_half_spacing")?,
+        wheelbase: 2.0 * get(param::GEOMETRY_AXLE_HALF_SPACING),
     };
     // static axle load of the truck's wheelsets (both wheels of both, halved); the wheels are in the order of the
     // wheelsets, left then right, two wheelsets per truck
@@ -237,7 +232,7 @@ pub fn run(
                 let ev = fr.bowl.eval(
                     e[bo + comp::BOWL_YAW],
                     e_dot[bo + comp::BOWL_YAW],
-                    e[bo + comp::BOWL_NORMAL],
+                    e[bo + comp::BOWL_NORMAL_FORCE],
                     st_b,
                 );
                 moment += ev.moment * de[bo + comp::BOWL_YAW];

@@ -5,29 +5,12 @@
 //! with the size of one function body (DESIGN.md). Inside a chunk values are locals; a value that a later chunk
 //! needs is also stored in the caller's work array and loaded there by a `let`.
 
-use crate::ir::{Function, Instr, Sparsity};
+use crate::ir::{Function, Instr, Op, Sparsity};
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 
 #[derive(Debug, thiserror::Error)]
 pub enum EmitError {
-    #[error("{file}: function `{function}`, instruction {index}: CasADi operation OP_{op} is not supported by threepiece-codegen (supported: {supported})")]
-    UnsupportedOp {
-        file: String,
-        function: String,
-        index: usize,
-        op: String,
-        supported: String,
-    },
-    #[error("{file}: function `{function}`, instruction {index}: OP_{op} expects {expected} argument(s), got {got}")]
-    Arity {
-        file: String,
-        function: String,
-        index: usize,
-        op: String,
-        expected: usize,
-        got: usize,
-    },
     #[error("{file}: function `{function}`, instruction {index}: register {reg} is read before it is written")]
     Undefined {
         file: String,
@@ -42,56 +25,6 @@ pub enum EmitError {
         name: String,
     },
 }
-
-/// Supported CasADi operations with their arity (names as in `casadi.OP_<NAME>`).
-pub const OPS: &[(&str, usize)] = &[
-    ("ASSIGN", 1),
-    ("ADD", 2),
-    ("SUB", 2),
-    ("MUL", 2),
-    ("DIV", 2),
-    ("NEG", 1),
-    ("EXP", 1),
-    ("LOG", 1),
-    ("POW", 2),
-    ("CONSTPOW", 2),
-    ("SQRT", 1),
-    ("SQ", 1),
-    ("TWICE", 1),
-    ("SIN", 1),
-    ("COS", 1),
-    ("TAN", 1),
-    ("ASIN", 1),
-    ("ACOS", 1),
-    ("ATAN", 1),
-    ("LT", 2),
-    ("LE", 2),
-    ("EQ", 2),
-    ("NE", 2),
-    ("NOT", 1),
-    ("AND", 2),
-    ("OR", 2),
-    ("FLOOR", 1),
-    ("CEIL", 1),
-    ("FMOD", 2),
-    ("FABS", 1),
-    ("SIGN", 1),
-    ("COPYSIGN", 2),
-    ("IF_ELSE_ZERO", 2),
-    ("FMIN", 2),
-    ("FMAX", 2),
-    ("INV", 1),
-    ("SINH", 1),
-    ("COSH", 1),
-    ("TANH", 1),
-    ("ASINH", 1),
-    ("ACOSH", 1),
-    ("ATANH", 1),
-    ("ATAN2", 2),
-    ("HYPOT", 2),
-    ("LOG1P", 1),
-    ("EXPM1", 1),
-];
 
 /// A float literal that round-trips exactly; negatives in parentheses, specials as `f64` constants.
 /// An unsuffixed integer literal (`5`, not `5usize`).
@@ -116,65 +49,64 @@ pub fn float_tokens(x: f64) -> TokenStream {
 }
 
 /// The Rust expression of one operation, with CasADi's semantics (casadi/core/calculus.hpp).
-fn op_expr(op: &str, a: &Ident, b: Option<&Ident>) -> TokenStream {
+fn op_expr(op: Op, a: &Ident, b: Option<&Ident>) -> TokenStream {
     let b = b.cloned().unwrap_or_else(|| a.clone());
     match op {
-        "ASSIGN" => quote!(#a),
-        "ADD" => quote!(#a + #b),
-        "SUB" => quote!(#a - #b),
-        "MUL" => quote!(#a * #b),
-        "DIV" => quote!(#a / #b),
-        "NEG" => quote!(-#a),
-        "EXP" => quote!(#a.exp()),
-        "LOG" => quote!(#a.ln()),
-        "POW" | "CONSTPOW" => quote!(#a.powf(#b)),
-        "SQRT" => quote!(#a.sqrt()),
-        "SQ" => quote!(#a * #a),
-        "TWICE" => quote!(#a + #a),
-        "SIN" => quote!(#a.sin()),
-        "COS" => quote!(#a.cos()),
-        "TAN" => quote!(#a.tan()),
-        "ASIN" => quote!(#a.asin()),
-        "ACOS" => quote!(#a.acos()),
-        "ATAN" => quote!(#a.atan()),
-        "LT" => quote!(if #a < #b { 1.0 } else { 0.0 }),
-        "LE" => quote!(if #a <= #b { 1.0 } else { 0.0 }),
-        "EQ" => quote!(if #a == #b { 1.0 } else { 0.0 }),
-        "NE" => quote!(if #a != #b { 1.0 } else { 0.0 }),
-        "NOT" => quote!(if #a == 0.0 { 1.0 } else { 0.0 }),
-        "AND" => quote!(if #a != 0.0 && #b != 0.0 { 1.0 } else { 0.0 }),
-        "OR" => quote!(if #a != 0.0 || #b != 0.0 { 1.0 } else { 0.0 }),
-        "FLOOR" => quote!(#a.floor()),
-        "CEIL" => quote!(#a.ceil()),
-        "FMOD" => quote!(#a % #b),
-        "FABS" => quote!(#a.abs()),
+        Op::Assign => quote!(#a),
+        Op::Add => quote!(#a + #b),
+        Op::Sub => quote!(#a - #b),
+        Op::Mul => quote!(#a * #b),
+        Op::Div => quote!(#a / #b),
+        Op::Neg => quote!(-#a),
+        Op::Exp => quote!(#a.exp()),
+        Op::Log => quote!(#a.ln()),
+        Op::Pow | Op::ConstPow => quote!(#a.powf(#b)),
+        Op::Sqrt => quote!(#a.sqrt()),
+        Op::Sq => quote!(#a * #a),
+        Op::Twice => quote!(#a + #a),
+        Op::Sin => quote!(#a.sin()),
+        Op::Cos => quote!(#a.cos()),
+        Op::Tan => quote!(#a.tan()),
+        Op::Asin => quote!(#a.asin()),
+        Op::Acos => quote!(#a.acos()),
+        Op::Atan => quote!(#a.atan()),
+        Op::Lt => quote!(if #a < #b { 1.0 } else { 0.0 }),
+        Op::Le => quote!(if #a <= #b { 1.0 } else { 0.0 }),
+        Op::Eq => quote!(if #a == #b { 1.0 } else { 0.0 }),
+        Op::Ne => quote!(if #a != #b { 1.0 } else { 0.0 }),
+        Op::Not => quote!(if #a == 0.0 { 1.0 } else { 0.0 }),
+        Op::And => quote!(if #a != 0.0 && #b != 0.0 { 1.0 } else { 0.0 }),
+        Op::Or => quote!(if #a != 0.0 || #b != 0.0 { 1.0 } else { 0.0 }),
+        Op::Floor => quote!(#a.floor()),
+        Op::Ceil => quote!(#a.ceil()),
+        Op::Fmod => quote!(#a % #b),
+        Op::Fabs => quote!(#a.abs()),
         // CasADi: sign(0) = 0 and sign(NaN) = NaN, unlike f64::signum
-        "SIGN" => quote!(if #a > 0.0 { 1.0 } else if #a < 0.0 { -1.0 } else { #a }),
-        "COPYSIGN" => quote!(#a.copysign(#b)),
+        Op::Sign => quote!(if #a > 0.0 { 1.0 } else if #a < 0.0 { -1.0 } else { #a }),
+        Op::CopySign => quote!(#a.copysign(#b)),
         // CasADi: x == 0 ? 0 : y
-        "IF_ELSE_ZERO" => quote!(if #a == 0.0 { 0.0 } else { #b }),
-        "FMIN" => quote!(#a.min(#b)),
-        "FMAX" => quote!(#a.max(#b)),
-        "INV" => quote!(1.0 / #a),
-        "SINH" => quote!(#a.sinh()),
-        "COSH" => quote!(#a.cosh()),
-        "TANH" => quote!(#a.tanh()),
-        "ASINH" => quote!(#a.asinh()),
-        "ACOSH" => quote!(#a.acosh()),
-        "ATANH" => quote!(#a.atanh()),
+        Op::IfElseZero => quote!(if #a == 0.0 { 0.0 } else { #b }),
+        Op::Fmin => quote!(#a.min(#b)),
+        Op::Fmax => quote!(#a.max(#b)),
+        Op::Inv => quote!(1.0 / #a),
+        Op::Sinh => quote!(#a.sinh()),
+        Op::Cosh => quote!(#a.cosh()),
+        Op::Tanh => quote!(#a.tanh()),
+        Op::Asinh => quote!(#a.asinh()),
+        Op::Acosh => quote!(#a.acosh()),
+        Op::Atanh => quote!(#a.atanh()),
         // CasADi atan2(x, y) is C's atan2(x, y): the first argument is the ordinate
-        "ATAN2" => quote!(#a.atan2(#b)),
-        "HYPOT" => quote!(#a.hypot(#b)),
-        "LOG1P" => quote!(#a.ln_1p()),
-        "EXPM1" => quote!(#a.exp_m1()),
-        _ => unreachable!("checked against OPS"),
+        Op::Atan2 => quote!(#a.atan2(#b)),
+        Op::Hypot => quote!(#a.hypot(#b)),
+        Op::Log1p => quote!(#a.ln_1p()),
+        Op::Expm1 => quote!(#a.exp_m1()),
     }
 }
 
 enum Kind {
     Const(f64),
     Input(usize, usize),
-    Op(String, Vec<usize>),
+    Op(Op, Vec<usize>),
     Output(usize, usize, usize),
 }
 
@@ -253,28 +185,8 @@ pub fn emit_function(f: &Function, chunk_size: usize) -> Result<Emitted, EmitErr
                 });
             }
             Instr::Op { op, out, args } => {
-                let arity = OPS
-                    .iter()
-                    .find(|(n, _)| n == op)
-                    .map(|(_, a)| *a)
-                    .ok_or_else(|| EmitError::UnsupportedOp {
-                        file: file.clone(),
-                        function: fname.clone(),
-                        index: k,
-                        op: op.clone(),
-                        supported: OPS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
-                    })?;
-                // CasADi lists both argument registers even for unary operations
-                if args.len() < arity {
-                    return Err(EmitError::Arity {
-                        file: file.clone(),
-                        function: fname.clone(),
-                        index: k,
-                        op: op.clone(),
-                        expected: arity,
-                        got: args.len(),
-                    });
-                }
+                // the IR reader checked the arity (CasADi lists both registers even for unary operations)
+                let arity = op.arity();
                 let mut ssa_args = Vec::with_capacity(arity);
                 for r in &args[..arity] {
                     ssa_args.push(lookup(&reg, *r, k)?);
@@ -284,7 +196,7 @@ pub fn emit_function(f: &Function, chunk_size: usize) -> Result<Emitted, EmitErr
                 n_ops += 1;
                 stmts.push(Stmt {
                     id: k,
-                    kind: Kind::Op(op.clone(), ssa_args),
+                    kind: Kind::Op(*op, ssa_args),
                 });
             }
         }
@@ -407,7 +319,7 @@ pub fn emit_function(f: &Function, chunk_size: usize) -> Result<Emitted, EmitErr
                 Kind::Op(op, a) => {
                     let x = v(a[0]);
                     let y = a.get(1).map(|&b| v(b));
-                    let e = op_expr(op, &x, y.as_ref());
+                    let e = op_expr(*op, &x, y.as_ref());
                     body.push(quote!(let #id: f64 = #e;));
                 }
                 Kind::Output(o, nz, a) => {
@@ -563,7 +475,7 @@ fn sparsity_consts(s: &Sparsity) -> TokenStream {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ir::{Function, Instr, Sparsity};
+    use crate::ir::{Function, Instr, Op, Sparsity};
 
     fn sp(name: &str, n: usize) -> Sparsity {
         Sparsity {
@@ -622,39 +534,10 @@ mod tests {
     }
 
     #[test]
-    fn unsupported_operation_is_named() {
-        let f = func(vec![
-            Instr::Input {
-                out: 0,
-                input: 0,
-                nz: 0,
-            },
-            Instr::Op {
-                op: "ERF".into(),
-                out: 1,
-                args: vec![0, 0],
-            },
-            Instr::Output {
-                output: 0,
-                nz: 0,
-                arg: 1,
-            },
-        ]);
-        let err = emit_function(&f, 10)
-            .err()
-            .expect("ERF is not supported")
-            .to_string();
-        assert!(
-            err.contains("OP_ERF") && err.contains("test.json") && err.contains("instruction 1"),
-            "{err}"
-        );
-    }
-
-    #[test]
     fn sign_keeps_zero() {
         // CasADi's sign(0) = 0; f64::signum(0.0) = 1 must not be emitted
         let a = Ident::new("a", Span::call_site());
-        let e = op_expr("SIGN", &a, None).to_string();
+        let e = op_expr(Op::Sign, &a, None).to_string();
         assert!(!e.contains("signum") && e.contains("else { a }"), "{e}");
     }
 
@@ -667,7 +550,7 @@ mod tests {
         }];
         for k in 0..9 {
             ins.push(Instr::Op {
-                op: "TWICE".into(),
+                op: Op::Twice,
                 out: 0,
                 args: vec![0, 0],
             });

@@ -22,6 +22,94 @@ impl Sparsity {
     }
 }
 
+/// Declares [`Op`]: the CasADi operations threepiece-codegen emits, with their names (as in `casadi.OP_<NAME>`) and
+/// arities.
+macro_rules! casadi_ops {
+    ($($variant:ident = $name:literal / $arity:literal),* $(,)?) => {
+        /// A CasADi SX operation (`casadi.OP_<NAME>`) that the generator supports.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub enum Op {
+            $($variant),*
+        }
+
+        impl Op {
+            /// Every supported operation.
+            pub const ALL: &'static [Op] = &[$(Op::$variant),*];
+
+            /// CasADi's name of the operation, without the `OP_` prefix.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(Op::$variant => $name),*
+                }
+            }
+
+            /// Number of arguments (CasADi's IR lists two registers even for unary operations).
+            pub fn arity(self) -> usize {
+                match self {
+                    $(Op::$variant => $arity),*
+                }
+            }
+
+            /// The operation of CasADi name `name`, or None when the generator does not support it.
+            pub fn from_name(name: &str) -> Option<Op> {
+                match name {
+                    $($name => Some(Op::$variant),)*
+                    _ => None,
+                }
+            }
+        }
+    };
+}
+
+casadi_ops! {
+    Assign = "ASSIGN" / 1,
+    Add = "ADD" / 2,
+    Sub = "SUB" / 2,
+    Mul = "MUL" / 2,
+    Div = "DIV" / 2,
+    Neg = "NEG" / 1,
+    Exp = "EXP" / 1,
+    Log = "LOG" / 1,
+    Pow = "POW" / 2,
+    ConstPow = "CONSTPOW" / 2,
+    Sqrt = "SQRT" / 1,
+    Sq = "SQ" / 1,
+    Twice = "TWICE" / 1,
+    Sin = "SIN" / 1,
+    Cos = "COS" / 1,
+    Tan = "TAN" / 1,
+    Asin = "ASIN" / 1,
+    Acos = "ACOS" / 1,
+    Atan = "ATAN" / 1,
+    Lt = "LT" / 2,
+    Le = "LE" / 2,
+    Eq = "EQ" / 2,
+    Ne = "NE" / 2,
+    Not = "NOT" / 1,
+    And = "AND" / 2,
+    Or = "OR" / 2,
+    Floor = "FLOOR" / 1,
+    Ceil = "CEIL" / 1,
+    Fmod = "FMOD" / 2,
+    Fabs = "FABS" / 1,
+    Sign = "SIGN" / 1,
+    CopySign = "COPYSIGN" / 2,
+    IfElseZero = "IF_ELSE_ZERO" / 2,
+    Fmin = "FMIN" / 2,
+    Fmax = "FMAX" / 2,
+    Inv = "INV" / 1,
+    Sinh = "SINH" / 1,
+    Cosh = "COSH" / 1,
+    Tanh = "TANH" / 1,
+    Asinh = "ASINH" / 1,
+    Acosh = "ACOSH" / 1,
+    Atanh = "ATANH" / 1,
+    Atan2 = "ATAN2" / 2,
+    Hypot = "HYPOT" / 2,
+    Log1p = "LOG1P" / 1,
+    Expm1 = "EXPM1" / 1,
+}
+
 /// One instruction of CasADi's SX algorithm, in work-vector registers.
 #[derive(Debug, Clone)]
 pub enum Instr {
@@ -37,7 +125,7 @@ pub enum Instr {
     },
     /// `w[out] = op(w[args...])`
     Op {
-        op: String,
+        op: Op,
         out: usize,
         args: Vec<usize>,
     },
@@ -65,6 +153,21 @@ pub enum IrError {
     Json {
         file: PathBuf,
         source: serde_json::Error,
+    },
+    #[error("{}: instruction {index}: CasADi operation OP_{op} is not supported by threepiece-codegen (supported: {supported})", file.display())]
+    UnsupportedOp {
+        file: PathBuf,
+        index: usize,
+        op: String,
+        supported: String,
+    },
+    #[error("{}: instruction {index}: OP_{op} expects {expected} argument(s), got {got}", file.display())]
+    Arity {
+        file: PathBuf,
+        index: usize,
+        op: &'static str,
+        expected: usize,
+        got: usize,
     },
     #[error("{file}: field `{field}`: {expected}")]
     Field {
@@ -132,13 +235,32 @@ fn parse_instr(v: &Value, file: &Path, k: usize) -> Result<Instr, IrError> {
             nz: int(2)?,
             arg: int(3)?,
         },
-        _ => {
+        name => {
+            let op = Op::from_name(name).ok_or_else(|| IrError::UnsupportedOp {
+                file: file.to_path_buf(),
+                index: k,
+                op: name.to_string(),
+                supported: Op::ALL
+                    .iter()
+                    .map(|o| o.name())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
             let mut args = Vec::new();
             for i in 2..arr.len() {
                 args.push(int(i)?);
             }
+            if args.len() < op.arity() {
+                return Err(IrError::Arity {
+                    file: file.to_path_buf(),
+                    index: k,
+                    op: op.name(),
+                    expected: op.arity(),
+                    got: args.len(),
+                });
+            }
             Instr::Op {
-                op: op.to_string(),
+                op,
                 out: int(1)?,
                 args,
             }
@@ -194,4 +316,49 @@ pub fn read_function(path: &Path) -> Result<Function, IrError> {
         instructions,
         source: path.to_path_buf(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_op_name_round_trips() {
+        for &op in Op::ALL {
+            assert_eq!(Op::from_name(op.name()), Some(op));
+        }
+        assert_eq!(Op::from_name("ERF"), None);
+    }
+
+    #[test]
+    fn unsupported_operation_is_named() {
+        let v: Value = serde_json::json!(["ERF", 1, 0, 0]);
+        let err = parse_instr(&v, Path::new("test.json"), 1)
+            .err()
+            .expect("ERF is not supported")
+            .to_string();
+        assert!(
+            err.contains("OP_ERF") && err.contains("test.json") && err.contains("instruction 1"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn missing_argument_is_an_arity_error() {
+        let v: Value = serde_json::json!(["ADD", 1, 0]);
+        let err = parse_instr(&v, Path::new("test.json"), 3)
+            .err()
+            .expect("ADD needs two arguments");
+        assert!(
+            matches!(
+                err,
+                IrError::Arity {
+                    expected: 2,
+                    got: 1,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+    }
 }

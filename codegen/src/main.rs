@@ -142,6 +142,126 @@ fn meta_consts(prefix: &str, v: &Value, out: &mut Vec<TokenStream>) -> Result<()
     Ok(())
 }
 
+/// `carbody.mass` -> `CARBODY_MASS`, `sideframe_1L` -> `SIDEFRAME_1L`: the constant naming an index.
+fn const_name(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_uppercase()
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+fn string_list<'a>(v: &'a Value, key: &str) -> Option<Vec<&'a str>> {
+    v.get(key)?.as_array()?.iter().map(Value::as_str).collect()
+}
+
+/// The typed seam to the hand-written runtime: counts and indices taken from the model, so that a renamed body,
+/// parameter or element component fails to compile instead of failing (or defaulting) at run time.
+/// - `N_BODIES`, `N_DOF` and `pub mod body` (index of each body in the state vector, 6 coordinates each);
+/// - `pub mod param` (index of each parameter in `p`);
+/// - `pub mod element`: per group (`adapters`, `wedges`, ...) the index of each element's first component in the
+///   element vector (`ADAPTERS: [usize; 8]`), the number of components (`ADAPTER_COMPONENTS`) and each component's
+///   offset inside its element (`ADAPTER_NORMAL_FORCE`).
+fn index_consts(meta: &Value, out: &mut Vec<TokenStream>) -> Result<()> {
+    if let Some(bodies) = string_list(meta, "bodies") {
+        let n = lit(bodies.len());
+        let states = string_list(meta, "state_names").context("state_names")?;
+        let ndof = lit(states.len());
+        let per_body = states.len() / bodies.len().max(1);
+        let items = bodies.iter().enumerate().map(|(i, b)| {
+            let id = format_ident!("{}", const_name(b));
+            let doc = format!(
+                " Body `{b}`: its coordinates are q[{} .. {}].",
+                per_body * i,
+                per_body * (i + 1)
+            );
+            let i = lit(i);
+            quote!(#[doc = #doc] pub const #id: usize = #i;)
+        });
+        out.push(quote! {
+            /// Number of bodies.
+            pub const N_BODIES: usize = #n;
+            /// Number of degrees of freedom: the length of q (`STATE_NAMES`).
+            pub const N_DOF: usize = #ndof;
+            /// Index of each body in the state vector.
+            pub mod body { #(#items)* }
+        });
+    }
+    if let Some(params) = meta.get("params").and_then(Value::as_array) {
+        let mut items = Vec::new();
+        for (i, p) in params.iter().enumerate() {
+            let name = p
+                .get("name")
+                .and_then(Value::as_str)
+                .context("params[].name")?;
+            let id = format_ident!("{}", const_name(name));
+            let (i, doc) = (lit(i), format!(" `{name}`"));
+            items.push(quote!(#[doc = #doc] pub const #id: usize = #i;));
+        }
+        out.push(quote! {
+            /// Index of each parameter in the parameter vector `p` (the order of `PARAMS`).
+            pub mod param { #(#items)* }
+        });
+    }
+    if let Some(el) = meta.get("elements").and_then(Value::as_object) {
+        let names = string_list(meta.get("elements").context("elements")?, "names")
+            .context("elements.names")?;
+        let mut items = Vec::new();
+        for (key, comps) in el {
+            let Some(group) = key.strip_suffix("_components") else {
+                continue;
+            };
+            let comps: Vec<&str> = comps
+                .as_array()
+                .context("element components")?
+                .iter()
+                .filter_map(Value::as_str)
+                .collect();
+            let members = string_list(
+                meta.get("elements").context("elements")?,
+                &format!("{group}s"),
+            )
+            .with_context(|| format!("elements.{group}s"))?;
+            let g = const_name(group);
+            for (k, c) in comps.iter().enumerate() {
+                let id = format_ident!("{g}_{}", const_name(c));
+                let (k, doc) = (
+                    lit(k),
+                    format!(" Offset of component `{c}` in a {group} element."),
+                );
+                items.push(quote!(#[doc = #doc] pub const #id: usize = #k;));
+            }
+            let nc = lit(comps.len());
+            let id = format_ident!("{g}_COMPONENTS");
+            items.push(quote!(pub const #id: usize = #nc;));
+            let mut starts = Vec::new();
+            for m in &members {
+                let first = format!(
+                    "{m}.{}",
+                    comps.first().context("an element without components")?
+                );
+                let at = names.iter().position(|n| *n == first).with_context(|| {
+                    format!("element component {first} is not in elements.names")
+                })?;
+                starts.push(lit(at));
+            }
+            let n = lit(members.len());
+            let id = format_ident!("{}S", g);
+            let doc = format!(" Index of each {group}'s first component in the element vector.");
+            items.push(quote!(#[doc = #doc] pub const #id: [usize; #n] = [#(#starts),*];));
+        }
+        out.push(quote! {
+            /// The element vector's layout: each group's element starts, component counts and offsets.
+            pub mod element { #(#items)* }
+        });
+    }
+    Ok(())
+}
+
 fn main() -> Result<()> {
     let args = parse_args()?;
     let mut models: Vec<PathBuf> = std::fs::read_dir(&args.ir)
@@ -178,6 +298,7 @@ fn main() -> Result<()> {
             .collect();
         let mut consts = Vec::new();
         meta_consts("", &meta, &mut consts)?;
+        index_consts(&meta, &mut consts)?;
         let sources = meta
             .get("model_sources_sha256")
             .and_then(Value::as_str)

@@ -681,5 +681,205 @@ pub const TRACK_NAMES: [&str; 44] = [
     "wheelset_4.cant_rate",
     "wheelset_4.torsion",
 ];
+/// Number of bodies.
+pub const N_BODIES: usize = 11;
+/// Number of degrees of freedom: the length of q (`STATE_NAMES`).
+pub const N_DOF: usize = 66;
+/// Index of each body in the state vector.
+pub mod body {
+    /// Body `carbody`: its coordinates are q[0 .. 6].
+    pub const CARBODY: usize = 0;
+    /// Body `bolster_1`: its coordinates are q[6 .. 12].
+    pub const BOLSTER_1: usize = 1;
+    /// Body `bolster_2`: its coordinates are q[12 .. 18].
+    pub const BOLSTER_2: usize = 2;
+    /// Body `sideframe_1L`: its coordinates are q[18 .. 24].
+    pub const SIDEFRAME_1L: usize = 3;
+    /// Body `sideframe_1R`: its coordinates are q[24 .. 30].
+    pub const SIDEFRAME_1R: usize = 4;
+    /// Body `sideframe_2L`: its coordinates are q[30 .. 36].
+    pub const SIDEFRAME_2L: usize = 5;
+    /// Body `sideframe_2R`: its coordinates are q[36 .. 42].
+    pub const SIDEFRAME_2R: usize = 6;
+    /// Body `wheelset_1`: its coordinates are q[42 .. 48].
+    pub const WHEELSET_1: usize = 7;
+    /// Body `wheelset_2`: its coordinates are q[48 .. 54].
+    pub const WHEELSET_2: usize = 8;
+    /// Body `wheelset_3`: its coordinates are q[54 .. 60].
+    pub const WHEELSET_3: usize = 9;
+    /// Body `wheelset_4`: its coordinates are q[60 .. 66].
+    pub const WHEELSET_4: usize = 10;
+}
+/// Index of each parameter in the parameter vector `p` (the order of `PARAMS`).
+pub mod param {
+    /// `carbody.mass`
+    pub const CARBODY_MASS: usize = 0;
+    /// `carbody.roll_inertia`
+    pub const CARBODY_ROLL_INERTIA: usize = 1;
+    /// `carbody.pitch_inertia`
+    pub const CARBODY_PITCH_INERTIA: usize = 2;
+    /// `carbody.yaw_inertia`
+    pub const CARBODY_YAW_INERTIA: usize = 3;
+    /// `carbody.cg_height`
+    pub const CARBODY_CG_HEIGHT: usize = 4;
+    /// `bolster.mass`
+    pub const BOLSTER_MASS: usize = 5;
+    /// `bolster.roll_inertia`
+    pub const BOLSTER_ROLL_INERTIA: usize = 6;
+    /// `bolster.pitch_inertia`
+    pub const BOLSTER_PITCH_INERTIA: usize = 7;
+    /// `bolster.yaw_inertia`
+    pub const BOLSTER_YAW_INERTIA: usize = 8;
+    /// `bolster.cg_height`
+    pub const BOLSTER_CG_HEIGHT: usize = 9;
+    /// `sideframe.mass`
+    pub const SIDEFRAME_MASS: usize = 10;
+    /// `sideframe.roll_inertia`
+    pub const SIDEFRAME_ROLL_INERTIA: usize = 11;
+    /// `sideframe.pitch_inertia`
+    pub const SIDEFRAME_PITCH_INERTIA: usize = 12;
+    /// `sideframe.yaw_inertia`
+    pub const SIDEFRAME_YAW_INERTIA: usize = 13;
+    /// `sideframe.cg_height`
+    pub const SIDEFRAME_CG_HEIGHT: usize = 14;
+    /// `wheelset.mass`
+    pub const WHEELSET_MASS: usize = 15;
+    /// `wheelset.roll_inertia`
+    pub const WHEELSET_ROLL_INERTIA: usize = 16;
+    /// `wheelset.spin_inertia`
+    pub const WHEELSET_SPIN_INERTIA: usize = 17;
+    /// `wheelset.yaw_inertia`
+    pub const WHEELSET_YAW_INERTIA: usize = 18;
+    /// `wheelset.wheel_radius`
+    pub const WHEELSET_WHEEL_RADIUS: usize = 19;
+    /// `wheelset.contact_semi_spacing`
+    pub const WHEELSET_CONTACT_SEMI_SPACING: usize = 20;
+    /// `geometry.truck_semi_spacing`
+    pub const GEOMETRY_TRUCK_SEMI_SPACING: usize = 21;
+    /// `geometry.axle_half_spacing`
+    pub const GEOMETRY_AXLE_HALF_SPACING: usize = 22;
+    /// `geometry.adapter_semi_spacing`
+    pub const GEOMETRY_ADAPTER_SEMI_SPACING: usize = 23;
+    /// `nest.semi_spacing`
+    pub const NEST_SEMI_SPACING: usize = 24;
+    /// `nest.height`
+    pub const NEST_HEIGHT: usize = 25;
+    /// `nest.kx`
+    pub const NEST_KX: usize = 26;
+    /// `nest.ky`
+    pub const NEST_KY: usize = 27;
+    /// `nest.kz`
+    pub const NEST_KZ: usize = 28;
+    /// `nest.cx`
+    pub const NEST_CX: usize = 29;
+    /// `nest.cy`
+    pub const NEST_CY: usize = 30;
+    /// `nest.cz`
+    pub const NEST_CZ: usize = 31;
+    /// `bowl.height`
+    pub const BOWL_HEIGHT: usize = 32;
+    /// `bowl.kx`
+    pub const BOWL_KX: usize = 33;
+    /// `bowl.ky`
+    pub const BOWL_KY: usize = 34;
+    /// `bowl.kz`
+    pub const BOWL_KZ: usize = 35;
+    /// `bowl.k_roll`
+    pub const BOWL_K_ROLL: usize = 36;
+    /// `bowl.k_pitch`
+    pub const BOWL_K_PITCH: usize = 37;
+    /// `bowl.k_yaw`
+    pub const BOWL_K_YAW: usize = 38;
+    /// `bowl.c_yaw`
+    pub const BOWL_C_YAW: usize = 39;
+    /// `side_bearer.semi_spacing`
+    pub const SIDE_BEARER_SEMI_SPACING: usize = 40;
+    /// `side_bearer.height`
+    pub const SIDE_BEARER_HEIGHT: usize = 41;
+    /// `side_bearer.kz`
+    pub const SIDE_BEARER_KZ: usize = 42;
+    /// `side_bearer.cz`
+    pub const SIDE_BEARER_CZ: usize = 43;
+    /// `side_bearer.preload`
+    pub const SIDE_BEARER_PRELOAD: usize = 44;
+    /// `adapter.height`
+    pub const ADAPTER_HEIGHT: usize = 45;
+    /// `adapter.kz`
+    pub const ADAPTER_KZ: usize = 46;
+    /// `adapter.cz`
+    pub const ADAPTER_CZ: usize = 47;
+    /// `wedge.height`
+    pub const WEDGE_HEIGHT: usize = 48;
+    /// `wedge.half_spacing_x`
+    pub const WEDGE_HALF_SPACING_X: usize = 49;
+    /// `wedge.face_width`
+    pub const WEDGE_FACE_WIDTH: usize = 50;
+    /// `towing.kx`
+    pub const TOWING_KX: usize = 51;
+    /// `towing.cx`
+    pub const TOWING_CX: usize = 52;
+}
+/// The element vector's layout: each group's element starts, component counts and offsets.
+pub mod element {
+    /// Offset of component `dx` in a adapter element.
+    pub const ADAPTER_DX: usize = 0;
+    /// Offset of component `dy` in a adapter element.
+    pub const ADAPTER_DY: usize = 1;
+    /// Offset of component `dz` in a adapter element.
+    pub const ADAPTER_DZ: usize = 2;
+    /// Offset of component `normal_force` in a adapter element.
+    pub const ADAPTER_NORMAL_FORCE: usize = 3;
+    pub const ADAPTER_COMPONENTS: usize = 4;
+    /// Index of each adapter's first component in the element vector.
+    pub const ADAPTERS: [usize; 8] = [0, 4, 8, 12, 16, 20, 24, 28];
+    /// Offset of component `yaw` in a bowl element.
+    pub const BOWL_YAW: usize = 0;
+    /// Offset of component `normal_force` in a bowl element.
+    pub const BOWL_NORMAL_FORCE: usize = 1;
+    pub const BOWL_COMPONENTS: usize = 2;
+    /// Index of each bowl's first component in the element vector.
+    pub const BOWLS: [usize; 2] = [128, 130];
+    /// Offset of component `dx` in a side_bearer element.
+    pub const SIDE_BEARER_DX: usize = 0;
+    /// Offset of component `dy` in a side_bearer element.
+    pub const SIDE_BEARER_DY: usize = 1;
+    /// Offset of component `dz` in a side_bearer element.
+    pub const SIDE_BEARER_DZ: usize = 2;
+    /// Offset of component `normal_force` in a side_bearer element.
+    pub const SIDE_BEARER_NORMAL_FORCE: usize = 3;
+    pub const SIDE_BEARER_COMPONENTS: usize = 4;
+    /// Index of each side_bearer's first component in the element vector.
+    pub const SIDE_BEARERS: [usize; 4] = [132, 136, 140, 144];
+    /// Offset of component `dx` in a wedge element.
+    pub const WEDGE_DX: usize = 0;
+    /// Offset of component `dy` in a wedge element.
+    pub const WEDGE_DY: usize = 1;
+    /// Offset of component `dz` in a wedge element.
+    pub const WEDGE_DZ: usize = 2;
+    /// Offset of component `dx_inner` in a wedge element.
+    pub const WEDGE_DX_INNER: usize = 3;
+    /// Offset of component `dx_outer` in a wedge element.
+    pub const WEDGE_DX_OUTER: usize = 4;
+    pub const WEDGE_COMPONENTS: usize = 5;
+    /// Index of each wedge's first component in the element vector.
+    pub const WEDGES: [usize; 8] = [32, 37, 42, 47, 52, 57, 62, 67];
+    /// Offset of component `cx` in a wheel element.
+    pub const WHEEL_CX: usize = 0;
+    /// Offset of component `cy` in a wheel element.
+    pub const WHEEL_CY: usize = 1;
+    /// Offset of component `cz` in a wheel element.
+    pub const WHEEL_CZ: usize = 2;
+    /// Offset of component `y` in a wheel element.
+    pub const WHEEL_Y: usize = 3;
+    /// Offset of component `z` in a wheel element.
+    pub const WHEEL_Z: usize = 4;
+    /// Offset of component `roll` in a wheel element.
+    pub const WHEEL_ROLL: usize = 5;
+    /// Offset of component `yaw` in a wheel element.
+    pub const WHEEL_YAW: usize = 6;
+    pub const WHEEL_COMPONENTS: usize = 7;
+    /// Index of each wheel's first component in the element vector.
+    pub const WHEELS: [usize; 8] = [72, 79, 86, 93, 100, 107, 114, 121];
+}
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
-pub const GENERATOR_FINGERPRINT: &str = "7c9de04633b25f49";
+pub const GENERATOR_FINGERPRINT: &str = "dbdba99af8f35111";

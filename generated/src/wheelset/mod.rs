@@ -69,5 +69,35 @@ pub const PARAMS: [crate::ParamInfo; 9] = [
 ];
 pub const N_PARAMS: usize = 9;
 pub const STATE_NAMES: [&str; 2] = ["wheelset.y", "wheelset.yaw"];
+/// Number of bodies.
+pub const N_BODIES: usize = 1;
+/// Number of degrees of freedom: the length of q (`STATE_NAMES`).
+pub const N_DOF: usize = 2;
+/// Index of each body in the state vector.
+pub mod body {
+    /// Body `wheelset`: its coordinates are q[0 .. 2].
+    pub const WHEELSET: usize = 0;
+}
+/// Index of each parameter in the parameter vector `p` (the order of `PARAMS`).
+pub mod param {
+    /// `wheelset.mass`
+    pub const WHEELSET_MASS: usize = 0;
+    /// `wheelset.yaw_inertia`
+    pub const WHEELSET_YAW_INERTIA: usize = 1;
+    /// `wheelset.wheel_radius`
+    pub const WHEELSET_WHEEL_RADIUS: usize = 2;
+    /// `wheelset.contact_semi_spacing`
+    pub const WHEELSET_CONTACT_SEMI_SPACING: usize = 3;
+    /// `wheelset.conicity`
+    pub const WHEELSET_CONICITY: usize = 4;
+    /// `suspension.lateral_stiffness`
+    pub const SUSPENSION_LATERAL_STIFFNESS: usize = 5;
+    /// `suspension.yaw_stiffness`
+    pub const SUSPENSION_YAW_STIFFNESS: usize = 6;
+    /// `creep.f11`
+    pub const CREEP_F11: usize = 7;
+    /// `creep.f22`
+    pub const CREEP_F22: usize = 8;
+}
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
-pub const GENERATOR_FINGERPRINT: &str = "7c9de04633b25f49";
+pub const GENERATOR_FINGERPRINT: &str = "dbdba99af8f35111";

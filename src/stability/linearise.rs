@@ -1,0 +1,369 @@
+//! The linearisation: the wagon about its centred equilibrium on straight track or about its steady curving state,
+//! with the friction elements as stuck (stick spring and damper) or sliding (equivalent viscous damping) elements.
+
+use super::eigen::{modes, ModeInfo};
+use super::label::WagonLabeller;
+use super::StabilityError;
+use crate::contact::creep::CreepLaw;
+use crate::layout::{param, Dof, ElementLayout, N_DOF, N_STATE};
+use crate::system::{LinearElements, System, SystemConfig, N_X};
+use crate::track::{Irregularities, Track};
+use nalgebra::{DMatrix, DVector};
+
+/// Stuck or sliding: how a friction element enters the linear model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ElementState {
+    Stuck,
+    Sliding,
+}
+
+impl std::str::FromStr for ElementState {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "stuck" => Ok(ElementState::Stuck),
+            "sliding" => Ok(ElementState::Sliding),
+            _ => Err(format!("`{s}`: expected `stuck` or `sliding`")),
+        }
+    }
+}
+
+/// wheel/rail coupling is singular (and the eigen-solver did not return at zero speed).
+pub const MIN_SPEED: f64 = 0.1;
+
+/// Choices of the linearisation.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct LinearSettings {
+    /// all eight adapters (side frame / adapter friction)
+    pub adapters: ElementState,
+    /// all eight wedge faces
+    pub wedges: ElementState,
+    /// the centre bowls' and side bearers' friction (stuck or sliding)
+    pub bearings: ElementState,
+    /// velocity amplitude (m/s) at which a sliding element's equivalent damping is taken: harmonic balance of
+    /// a Coulomb force F = mu_k N against a sinusoidal sliding velocity of amplitude v_a gives
+    /// c_eq = 4 mu_k N / (pi v_a) (the first harmonic of a square wave). Default 0.05 m/s: a 4 mm lateral
+    /// wheelset oscillation at 2 Hz (2 pi x 2 x 0.004), the order of incipient hunting of a freight wagon.
+    pub sliding_velocity_m_s: f64,
+}
+
+impl LinearSettings {
+    /// A positive sliding velocity amplitude (the equivalent damping divides by it).
+    pub fn check(&self) -> Result<(), StabilityError> {
+        if self.sliding_velocity_m_s > 0.0 && self.sliding_velocity_m_s.is_finite() {
+            Ok(())
+        } else {
+            Err(StabilityError::Setting {
+                name: "sliding velocity amplitude (m/s)",
+                value: self.sliding_velocity_m_s,
+                expected: "a positive finite value",
+            })
+        }
+    }
+}
+
+impl Default for LinearSettings {
+    fn default() -> Self {
+        LinearSettings {
+            adapters: ElementState::Stuck,
+            wedges: ElementState::Stuck,
+            bearings: ElementState::Stuck,
+            sliding_velocity_m_s: 0.05,
+        }
+    }
+}
+
+/// The wagon linearised about its centred equilibrium on straight, perfect track.
+pub struct WagonLinear {
+    pub sys: System,
+    pub x0: Vec<f64>,
+    pub elements: LinearElements,
+    pub settings: LinearSettings,
+    /// normal force of each adapter at the equilibrium (N)
+    pub adapter_normal: [f64; 8],
+}
+
+impl WagonLinear {
+    /// Builds the linearisation of `cfg`'s vehicle (its track and irregularities are replaced by straight,
+    /// perfect track; the creep law by Kalker's linear one).
+    pub fn straight(
+        mut cfg: SystemConfig,
+        settings: LinearSettings,
+    ) -> Result<WagonLinear, StabilityError> {
+        settings.check()?;
+        let b0 = cfg.params.values[param::WHEELSET_CONTACT_SEMI_SPACING];
+        cfg.track = Track::straight(b0);
+        cfg.irregularities = Irregularities::default();
+        cfg.creep_law = CreepLaw::Linear;
+        let (mut sys, x0) = System::new(cfg)?;
+        let mut xdot = vec![0.0; N_X];
+        sys.rhs(0.0, &x0, &mut xdot, true)?;
+        let adapter_normal = sys.observed.adapter_normal;
+        let elements = Self::elements(&sys, &settings, &adapter_normal);
+        Ok(WagonLinear {
+            sys,
+            x0,
+            elements,
+            settings,
+            adapter_normal,
+        })
+    }
+
+    /// The wagon linearised about its steady curving state in a curve of `curvature` (1/m, positive left) with
+    /// `superelevation` (m) at `speed` (m/s). The state is found by running the wagon (its own creep law,
+    /// friction laws) in from straight track over a 60 m transition and 160 m of the curve, and averaging the
+    /// state over the last 40 m (the leading wheelset runs in flange contact with a small oscillation there); the
+    /// creep law keeps its saturation, so the contact is linearised along its tangent at the curving creepages.
+    /// The linearisation holds for that speed only. Returns also the RMS of the accelerations left at the
+    /// averaged state (m/s^2, rad/s^2), a measure of how steady it is.
+    pub fn curving(
+        mut cfg: SystemConfig,
+        settings: LinearSettings,
+        curvature: f64,
+        superelevation: f64,
+        speed: f64,
+    ) -> Result<(WagonLinear, f64), StabilityError> {
+        use crate::track::Section;
+        settings.check()?;
+        if speed.is_nan() || speed <= 0.0 {
+            return Err(StabilityError::Setting {
+                name: "speed of the curving linearisation (m/s)",
+                value: speed,
+                expected: "a positive speed",
+            });
+        }
+        let b0 = cfg.params.values[param::WHEELSET_CONTACT_SEMI_SPACING];
+        let (lead_in, transition, body) = (10.0, 60.0, 160.0);
+        cfg.track = Track::new(
+            vec![
+                Section::Straight { length: lead_in },
+                Section::Transition {
+                    length: transition,
+                    curvature,
+                    superelevation,
+                },
+                Section::Curve {
+                    length: 1e6,
+                    curvature,
+                    superelevation,
+                },
+            ],
+            b0,
+        );
+        cfg.irregularities = Irregularities::default();
+        cfg.speed = speed;
+        let (mut sys, mut x) = System::new(cfg)?;
+        let dist = lead_in + transition + body;
+        let avg_from = dist - 40.0;
+        let mut acc = vec![0.0; N_X];
+        let mut n = 0usize;
+        let opts = crate::integrate::Options::default();
+        crate::integrate::integrate(
+            &mut sys,
+            &mut x,
+            0.0,
+            dist / speed,
+            0.1 / speed,
+            &opts,
+            |t, x, s| {
+                if s.distance(t) >= avg_from {
+                    for (a, v) in acc.iter_mut().zip(x) {
+                        *a += v;
+                    }
+                    n += 1;
+                }
+            },
+        )
+        .map_err(|(source, _)| StabilityError::CurvingRun { source })?;
+        let mut x0: Vec<f64> = acc.iter().map(|a| a / n.max(1) as f64).collect();
+        // the track inputs of the curve body at t = 0 for every later evaluation
+        sys.cfg.start = sys.distance(dist / speed);
+        let mut residual = Self::polish(&mut sys, &mut x0)?;
+        if residual > 1e-6 {
+            // the average of a flange-contact oscillation can sit where Newton stalls: start again from the
+            // run's last state and keep the better of the two
+            let mut x1 = x.clone();
+            let r1 = Self::polish(&mut sys, &mut x1)?;
+            if r1 < residual {
+                x0 = x1;
+                residual = r1;
+            }
+        }
+        let adapter_normal = sys.observed.adapter_normal;
+        let elements = Self::elements(&sys, &settings, &adapter_normal);
+        Ok((
+            WagonLinear {
+                sys,
+                x0,
+                elements,
+                settings,
+                adapter_normal,
+            },
+            residual,
+        ))
+    }
+
+    /// Newton iteration (with step halving) on the accelerations at zero velocity, the friction anchors held,
+    /// from the averaged curving state to the equilibrium. The wheelsets' spin angles (pitch) carry no stiffness:
+    /// they are left out, their spin-rate perturbations kept from the run. Returns the RMS acceleration left.
+    fn polish(sys: &mut System, x: &mut [f64]) -> Result<f64, StabilityError> {
+        let pitch: Vec<usize> = (1..=4)
+            .filter_map(|w| crate::layout::dof_index(&format!("wheelset_{w}"), Dof::Pitch))
+            .collect();
+        let free: Vec<usize> = (0..N_DOF).filter(|i| !pitch.contains(i)).collect();
+        for i in 0..N_DOF {
+            if !pitch.contains(&i) {
+                x[N_DOF + i] = 0.0;
+            }
+        }
+        let mut xdot = vec![0.0; N_X];
+        let rms =
+            |sys: &mut System, x: &[f64], xdot: &mut Vec<f64>| -> Result<f64, StabilityError> {
+                sys.rhs(0.0, x, xdot, false)?;
+                Ok(
+                    (free.iter().map(|&i| xdot[N_DOF + i].powi(2)).sum::<f64>()
+                        / free.len() as f64)
+                        .sqrt(),
+                )
+            };
+        let mut r = rms(sys, x, &mut xdot)?;
+        let mut jac = DMatrix::zeros(N_X, N_X);
+        for _ in 0..30 {
+            if r < 1e-9 {
+                break;
+            }
+            sys.jacobian(0.0, x, &mut jac)?;
+            let nf = free.len();
+            let j = DMatrix::from_fn(nf, nf, |a, b| jac[(N_DOF + free[a], free[b])]);
+            let rhs = DVector::from_fn(nf, |a, _| -xdot[N_DOF + free[a]]);
+            let Some(dq) = j.lu().solve(&rhs) else { break };
+            let mut step = 1.0;
+            let mut improved = false;
+            for _ in 0..20 {
+                let mut xt = x.to_vec();
+                for (a, &i) in free.iter().enumerate() {
+                    xt[i] += step * dq[a];
+                }
+                // a trial step out of the contact table's range is a failed trial, not an error
+                let rt = rms(sys, &xt, &mut xdot).unwrap_or(f64::INFINITY);
+                if rt < r {
+                    x.copy_from_slice(&xt);
+                    r = rt;
+                    improved = true;
+                    break;
+                }
+                step *= 0.5;
+            }
+            if !improved {
+                break;
+            }
+            rms(sys, x, &mut xdot)?;
+        }
+        sys.rhs(0.0, x, &mut xdot, true)?;
+        Ok(r)
+    }
+
+    /// The linear elements of `settings` at the equilibrium's adapter normal forces.
+    fn elements(
+        sys: &System,
+        settings: &LinearSettings,
+        adapter_normal: &[f64; 8],
+    ) -> LinearElements {
+        let fr = sys.cfg.friction;
+        let c_eq =
+            |mu: f64, n: f64| 4.0 * mu * n / (std::f64::consts::PI * settings.sliding_velocity_m_s);
+        let mu_a = fr.adapter.coefficients().1;
+        let mu_w = fr.wedge.law.coefficients().1;
+        let mu_b = fr.bowl.law.map_or(0.0, |l| l.coefficients().1);
+        let mu_s = fr.side_bearer.law.map_or(0.0, |l| l.coefficients().1);
+        let (bowl_load, sb_load) = (sys.observed.bowl_load, sys.observed.side_bearer_load);
+        let stuck_b = settings.bearings == ElementState::Stuck;
+        LinearElements {
+            bowl_stuck: [stuck_b; 2],
+            side_bearer_stuck: [stuck_b; 4],
+            bowl_sliding_damping: std::array::from_fn(|k| c_eq(mu_b, bowl_load[k])),
+            side_bearer_sliding_damping: std::array::from_fn(|k| c_eq(mu_s, sb_load[k])),
+            adapter_stuck: [settings.adapters == ElementState::Stuck; 8],
+            wedge_stuck: [settings.wedges == ElementState::Stuck; 8],
+            adapter_sliding_damping: std::array::from_fn(|k| c_eq(mu_a, adapter_normal[k])),
+            wedge_sliding_damping: [c_eq(mu_w, fr.wedge.normal_force); 8],
+        }
+    }
+
+    /// The state matrix A (132 x 132, x = [q, qd]) at `speed` (m/s), from [`MIN_SPEED`] on.
+    pub fn matrix(&mut self, speed: f64) -> Result<DMatrix<f64>, StabilityError> {
+        if !(speed.is_finite() && speed >= MIN_SPEED) {
+            return Err(StabilityError::Speed {
+                speed,
+                min: MIN_SPEED,
+            });
+        }
+        self.sys.cfg.speed = speed;
+        self.sys.linear = Some(self.elements);
+        let mut jac = DMatrix::zeros(N_X, N_X);
+        let r = self.sys.jacobian(0.0, &self.x0, &mut jac);
+        self.sys.linear = None;
+        r?;
+        Ok(jac.view((0, 0), (N_STATE, N_STATE)).into_owned())
+    }
+
+    pub fn labeller(&self) -> WagonLabeller {
+        WagonLabeller {
+            mass: *self.sys.mass_diag(),
+        }
+    }
+
+    /// All modes at `speed`, labelled.
+    pub fn modes(&mut self, speed: f64) -> Result<Vec<ModeInfo>, StabilityError> {
+        let a = self.matrix(speed)?;
+        let lab = self.labeller();
+        modes(&a, speed, Some(&lab))
+    }
+
+    /// Per element its state in this linearisation, for reports: (name, "stuck"|"sliding", c_eq N s/m).
+    pub fn element_report(&self) -> Vec<(String, ElementState, f64)> {
+        let l = ElementLayout::new();
+        let st = |s: bool| {
+            if s {
+                ElementState::Stuck
+            } else {
+                ElementState::Sliding
+            }
+        };
+        let mut v: Vec<(String, ElementState, f64)> = l
+            .adapter_names()
+            .iter()
+            .enumerate()
+            .map(|(k, n)| {
+                (
+                    n.to_string(),
+                    st(self.elements.adapter_stuck[k]),
+                    self.elements.adapter_sliding_damping[k],
+                )
+            })
+            .collect();
+        v.extend(l.wedge_names().iter().enumerate().map(|(k, n)| {
+            (
+                n.to_string(),
+                st(self.elements.wedge_stuck[k]),
+                self.elements.wedge_sliding_damping[k],
+            )
+        }));
+        v.extend(l.bowl_names().iter().enumerate().map(|(k, n)| {
+            (
+                n.to_string(),
+                st(self.elements.bowl_stuck[k]),
+                self.elements.bowl_sliding_damping[k],
+            )
+        }));
+        v.extend(l.side_bearer_names().iter().enumerate().map(|(k, n)| {
+            (
+                n.to_string(),
+                st(self.elements.side_bearer_stuck[k]),
+                self.elements.side_bearer_sliding_damping[k],
+            )
+        }));
+        v
+    }
+}
