@@ -100,4 +100,4 @@ pub mod param {
     pub const CREEP_F22: usize = 8;
 }
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
-pub const GENERATOR_FINGERPRINT: &str = "dbdba99af8f35111";
+pub const GENERATOR_FINGERPRINT: &str = "112375ef7a74d780";
