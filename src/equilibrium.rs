@@ -120,6 +120,50 @@ pub fn solve(
     Ok(finish(q, it_total, residual, e, &layout, stand_ins))
 }
 
+/// The equilibrium's residual at fixed track and speed, for [`crate::newton`]: the residual and its Jacobian come
+/// from one evaluation, so the Jacobian of the last residual is kept.
+struct Statics<'a> {
+    wagon: &'a mut Wagon,
+    track: &'a TrackInputs,
+    speed: f64,
+    k: &'a [f64; N_ELEMENTS],
+    e: [f64; N_ELEMENTS],
+    e_dot: [f64; N_ELEMENTS],
+    df_dq: Sparse,
+    df_dqd: Sparse,
+    g: Sparse,
+    jac: DMatrix<f64>,
+}
+
+impl crate::newton::NewtonProblem for Statics<'_> {
+    type Error = std::convert::Infallible;
+    fn residual(&mut self, x: &[f64], r: &mut [f64]) -> Result<(), Self::Error> {
+        let q: [f64; N_DOF] = std::array::from_fn(|i| x[i]);
+        let mut f = [0.0; N_DOF];
+        let res = residual_and_jacobian(
+            self.wagon,
+            &q,
+            &[0.0; N_DOF],
+            self.track,
+            self.speed,
+            self.k,
+            &mut f,
+            &mut self.e,
+            &mut self.e_dot,
+            &mut self.df_dq,
+            &mut self.df_dqd,
+            &mut self.g,
+            &mut self.jac,
+        );
+        r.copy_from_slice(res.as_slice());
+        Ok(())
+    }
+    fn jacobian(&mut self, _x: &[f64], jac: &mut DMatrix<f64>) -> Result<(), Self::Error> {
+        jac.copy_from(&self.jac);
+        Ok(())
+    }
+}
+
 /// Newton iteration from `q` at fixed track and speed; returns (iterations, final residual).
 fn newton(
     wagon: &mut Wagon,
@@ -128,61 +172,39 @@ fn newton(
     speed: f64,
     k: &[f64; N_ELEMENTS],
 ) -> Result<(usize, f64), EquilibriumError> {
-    let qd = [0.0; N_DOF];
-    let mut f = [0.0; N_DOF];
-    let mut e = [0.0; N_ELEMENTS];
-    let mut e_dot = [0.0; N_ELEMENTS];
-    let mut df_dq = wagon.new_df_dq();
-    let mut df_dqd = wagon.new_df_dqd();
-    let mut g = wagon.new_de_dq();
-    let mut jac = DMatrix::<f64>::zeros(N_DOF, N_DOF);
-    let max_iter = 50;
+    use crate::newton::{NewtonOptions, Norm, Stop};
     let scale = wagon.params().total_mass() * crate::GRAVITY;
-    let mut residual = f64::INFINITY;
-    let mut worst = 0;
-    for it in 0..max_iter {
-        let r = residual_and_jacobian(
-            wagon,
-            q,
-            &qd,
-            track,
-            speed,
-            k,
-            &mut f,
-            &mut e,
-            &mut e_dot,
-            &mut df_dq,
-            &mut df_dqd,
-            &mut g,
-            &mut jac,
-        );
-        residual = r.amax();
-        worst = r.iamax();
-        log::debug!(
-            "equilibrium iteration {it}: residual {residual:.3e} at {}",
-            crate::layout::state_name(worst)
-        );
-        if residual <= 1e-9 * scale {
-            return Ok((it, residual));
-        }
-        let shift = 1e-9 * jac.diagonal().amax();
-        for i in 0..N_DOF {
-            jac[(i, i)] -= shift;
-        }
-        let dq = jac
-            .clone()
-            .lu()
-            .solve(&(-&r))
-            .ok_or(EquilibriumError::Singular { iteration: it })?;
-        for i in 0..N_DOF {
-            q[i] += dq[i];
-        }
+    let mut p = Statics {
+        df_dq: wagon.new_df_dq(),
+        df_dqd: wagon.new_df_dqd(),
+        g: wagon.new_de_dq(),
+        wagon,
+        track,
+        speed,
+        k,
+        e: [0.0; N_ELEMENTS],
+        e_dot: [0.0; N_ELEMENTS],
+        jac: DMatrix::<f64>::zeros(N_DOF, N_DOF),
+    };
+    let opts = NewtonOptions {
+        tol: 1e-9 * scale,
+        norm: Norm::Max,
+        max_iter: 50,
+        diagonal_shift: 1e-9,
+        max_halvings: 0,
+    };
+    let Ok(rep) = crate::newton::solve(&mut p, q, &opts);
+    match rep.stop {
+        Stop::Converged => Ok((rep.iterations, rep.residual)),
+        Stop::Singular => Err(EquilibriumError::Singular {
+            iteration: rep.iterations,
+        }),
+        Stop::MaxIterations | Stop::NoDescent => Err(EquilibriumError::NotConverged {
+            iterations: rep.iterations,
+            residual: rep.residual,
+            worst: crate::layout::state_name(rep.worst),
+        }),
     }
-    Err(EquilibriumError::NotConverged {
-        iterations: max_iter,
-        residual,
-        worst: crate::layout::state_name(worst),
-    })
 }
 
 /// Residual `f(q, qd) - G' K e` of the smooth model with linear stand-ins of stiffness `k` per element component,

@@ -6,7 +6,7 @@
 //! - [`layout`]: the named state layout, element layout and the left/right mirror map;
 //! - [`params`]: parameter files (TOML) with typed, named errors;
 //! - [`wagon`]: the generated functions with their parameter vector and preallocated workspaces;
-//! - [`equilibrium`]: static and steady curving equilibrium by Newton iteration.
+//! - [`equilibrium`]: static and steady curving equilibrium by Newton iteration ([`newton`]).
 //!
 //! Axis convention, used everywhere: each body in its own moving track frame, x forward, y to the left, z up;
 //! roll about x, pitch about y, yaw about z; SI units (m, kg, s, N, rad). See [`layout`].
@@ -19,6 +19,7 @@ pub mod equilibrium;
 pub mod friction;
 pub mod integrate;
 pub mod layout;
+pub mod newton;
 pub mod output;
 pub mod params;
 pub mod scenario;

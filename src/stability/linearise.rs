@@ -8,7 +8,7 @@ use crate::contact::creep::CreepLaw;
 use crate::layout::{param, Dof, ElementLayout, N_DOF, N_STATE};
 use crate::system::{LinearElements, System, SystemConfig, N_X};
 use crate::track::{Irregularities, Track};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
 /// Stuck or sliding: how a friction element enters the linear model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -204,12 +204,15 @@ impl WagonLinear {
         ))
     }
 
-    /// Newton iteration (with step halving) on the accelerations at zero velocity, the friction anchors held,
-    /// from the averaged curving state to the equilibrium. The wheelsets' spin angles (pitch) carry no stiffness:
-    /// they are left out, their spin-rate perturbations kept from the run. Returns the RMS acceleration left.
+    /// Newton iteration (with step halving, [`crate::newton`]) on the accelerations at zero velocity, the friction
+    /// anchors held, from the averaged curving state to the equilibrium. The wheelsets' spin angles (pitch) carry no
+    /// stiffness: they are left out, their spin-rate perturbations kept from the run. Returns the RMS acceleration
+    /// left.
     fn polish(sys: &mut System, x: &mut [f64]) -> Result<f64, StabilityError> {
-        let pitch: Vec<usize> = (1..=4)
-            .filter_map(|w| crate::layout::dof_index(&format!("wheelset_{w}"), Dof::Pitch))
+        use crate::newton::{NewtonOptions, NewtonProblem, Norm};
+        let pitch: Vec<usize> = crate::layout::WHEELSETS
+            .iter()
+            .map(|&w| crate::layout::dof(w, Dof::Pitch))
             .collect();
         let free: Vec<usize> = (0..N_DOF).filter(|i| !pitch.contains(i)).collect();
         for i in 0..N_DOF {
@@ -217,51 +220,63 @@ impl WagonLinear {
                 x[N_DOF + i] = 0.0;
             }
         }
-        let mut xdot = vec![0.0; N_X];
-        let rms =
-            |sys: &mut System, x: &[f64], xdot: &mut Vec<f64>| -> Result<f64, StabilityError> {
-                sys.rhs(0.0, x, xdot, false)?;
-                Ok(
-                    (free.iter().map(|&i| xdot[N_DOF + i].powi(2)).sum::<f64>()
-                        / free.len() as f64)
-                        .sqrt(),
-                )
-            };
-        let mut r = rms(sys, x, &mut xdot)?;
-        let mut jac = DMatrix::zeros(N_X, N_X);
-        for _ in 0..30 {
-            if r < 1e-9 {
-                break;
-            }
-            sys.jacobian(0.0, x, &mut jac)?;
-            let nf = free.len();
-            let j = DMatrix::from_fn(nf, nf, |a, b| jac[(N_DOF + free[a], free[b])]);
-            let rhs = DVector::from_fn(nf, |a, _| -xdot[N_DOF + free[a]]);
-            let Some(dq) = j.lu().solve(&rhs) else { break };
-            let mut step = 1.0;
-            let mut improved = false;
-            for _ in 0..20 {
-                let mut xt = x.to_vec();
-                for (a, &i) in free.iter().enumerate() {
-                    xt[i] += step * dq[a];
-                }
-                // a trial step out of the contact table's range is a failed trial, not an error
-                let rt = rms(sys, &xt, &mut xdot).unwrap_or(f64::INFINITY);
-                if rt < r {
-                    x.copy_from_slice(&xt);
-                    r = rt;
-                    improved = true;
-                    break;
-                }
-                step *= 0.5;
-            }
-            if !improved {
-                break;
-            }
-            rms(sys, x, &mut xdot)?;
+        /// The accelerations of the free coordinates as functions of their positions, the rest of x held.
+        struct Steady<'a> {
+            sys: &'a mut System,
+            x: Vec<f64>,
+            free: &'a [usize],
+            xdot: Vec<f64>,
+            jac: DMatrix<f64>,
         }
+        impl Steady<'_> {
+            fn set(&mut self, xf: &[f64]) {
+                for (a, &i) in self.free.iter().enumerate() {
+                    self.x[i] = xf[a];
+                }
+            }
+        }
+        impl NewtonProblem for Steady<'_> {
+            type Error = StabilityError;
+            fn residual(&mut self, xf: &[f64], r: &mut [f64]) -> Result<(), StabilityError> {
+                self.set(xf);
+                self.sys.rhs(0.0, &self.x, &mut self.xdot, false)?;
+                for (a, &i) in self.free.iter().enumerate() {
+                    r[a] = self.xdot[N_DOF + i];
+                }
+                Ok(())
+            }
+            fn jacobian(&mut self, xf: &[f64], j: &mut DMatrix<f64>) -> Result<(), StabilityError> {
+                self.set(xf);
+                self.sys.jacobian(0.0, &self.x, &mut self.jac)?;
+                for (a, &i) in self.free.iter().enumerate() {
+                    for (b, &k) in self.free.iter().enumerate() {
+                        j[(a, b)] = self.jac[(N_DOF + i, k)];
+                    }
+                }
+                Ok(())
+            }
+        }
+        let mut xf: Vec<f64> = free.iter().map(|&i| x[i]).collect();
+        let mut p = Steady {
+            sys,
+            x: x.to_vec(),
+            free: &free,
+            xdot: vec![0.0; N_X],
+            jac: DMatrix::zeros(N_X, N_X),
+        };
+        let opts = NewtonOptions {
+            tol: 1e-9,
+            norm: Norm::Rms,
+            max_iter: 30,
+            diagonal_shift: 0.0,
+            max_halvings: 20,
+        };
+        let rep = crate::newton::solve(&mut p, &mut xf, &opts)?;
+        p.set(&xf);
+        x.copy_from_slice(&p.x);
+        let mut xdot = vec![0.0; N_X];
         sys.rhs(0.0, x, &mut xdot, true)?;
-        Ok(r)
+        Ok(rep.residual)
     }
 
     /// The linear elements of `settings` at the equilibrium's adapter normal forces.
