@@ -6,7 +6,10 @@
 //! - [`layout`]: the named state layout, element layout and the left/right mirror map;
 //! - [`params`]: parameter files (TOML) with typed, named errors;
 //! - [`wagon`]: the generated functions with their parameter vector and preallocated workspaces;
-//! - [`equilibrium`]: static and steady curving equilibrium by Newton iteration ([`newton`]).
+//! - [`equilibrium`]: static and steady curving equilibrium by Newton iteration ([`newton`]);
+//! - [`stability`]: linearisation, eigenvalues, mode labels, the critical-speed search;
+//! - [`study`]: what the command line runs (linear, curving, nonlinear and parameter studies, runs, rig tests),
+//!   each a function returning a typed report that writes itself.
 //!
 //! Axis convention, used everywhere: each body in its own moving track frame, x forward, y to the left, z up;
 //! roll about x, pitch about y, yaw about z; SI units (m, kg, s, N, rad). See [`layout`].
@@ -25,6 +28,7 @@ pub mod params;
 pub mod scenario;
 pub mod simulate;
 pub mod stability;
+pub mod study;
 pub mod system;
 pub mod track;
 pub mod trucktest;

@@ -32,12 +32,17 @@ pub const RIG_SPEED: f64 = 1e-3;
 pub enum TruckTestError {
     #[error(transparent)]
     Equilibrium(#[from] EquilibriumError),
-    #[error("truck test: {0}")]
-    Invalid(String),
+    #[error("truck test: truck {0}: expected 1 (leading) or 2 (trailing)")]
+    Truck(usize),
+    #[error("truck test: amplitude {mrad} mrad: expected a value above 0 and at most 100 mrad")]
+    Amplitude { mrad: f64 },
+    #[error("truck test: the moment became {moment} at angle {angle:e} rad (t = {t:.4} s); hint: a non-physical parameter (a zero stiffness or friction radius)")]
+    NotFinite { moment: f64, angle: f64, t: f64 },
 }
 
 /// Which test.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
 pub enum RigTest {
     Warp,
     Rotation,
@@ -64,6 +69,16 @@ pub struct RigLoop {
     pub wheelbase: f64,
 }
 
+impl RigTest {
+    /// `warp` or `rotation`: the test's name in file names and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            RigTest::Warp => "warp",
+            RigTest::Rotation => "rotation",
+        }
+    }
+}
+
 impl RigLoop {
     /// EN 14363's bogie rotational resistance factor X = M_z / (2a* 2Q_0).
     pub fn x_factor(&self) -> f64 {
@@ -80,15 +95,12 @@ pub fn run(
     amplitude: f64,
 ) -> Result<RigLoop, TruckTestError> {
     if truck != 1 && truck != 2 {
-        return Err(TruckTestError::Invalid(format!(
-            "truck {truck}: expected 1 (leading) or 2 (trailing)"
-        )));
+        return Err(TruckTestError::Truck(truck));
     }
     if !(amplitude.is_finite() && amplitude > 0.0 && amplitude <= 0.1) {
-        return Err(TruckTestError::Invalid(format!(
-            "amplitude {} mrad: expected a value above 0 and at most 100 mrad",
-            amplitude * 1e3
-        )));
+        return Err(TruckTestError::Amplitude {
+            mrad: amplitude * 1e3,
+        });
     }
     let mut wagon = Wagon::new(params);
     let eq = equilibrium::solve(
@@ -253,9 +265,11 @@ pub fn run(
             }
         }
         if !moment.is_finite() {
-            return Err(TruckTestError::Invalid(format!(
-                "the moment became {moment} at angle {psi:e} rad (t = {t:.4} s)"
-            )));
+            return Err(TruckTestError::NotFinite {
+                moment,
+                angle: psi,
+                t,
+            });
         }
         if sliding && out.breakout_moment.is_none() {
             out.breakout_moment = Some(moment);

@@ -527,7 +527,7 @@ fn bad_profiles_get_clear_errors() {
         ..TableOptions::default()
     };
     let err = table::generate(&default_wheel(), &default_rail(), &o).unwrap_err();
-    assert!(matches!(err, TableError::Geometry(_)), "{err}");
+    assert!(matches!(err, TableError::NoFit { .. }), "{err}");
     // an amplitude the data cannot reach
     let dr = DeltaR::new(vec![(-0.005, -0.0005), (0.0, 0.0), (0.005, 0.0005)]).unwrap();
     assert!(dr.equivalent_conicity(0.007).is_err());

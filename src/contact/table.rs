@@ -17,7 +17,24 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum TableError {
     #[error("contact table: {0}")]
-    Geometry(String),
+    Profile(#[from] super::profile::ProfileError),
+    #[error("contact table: {rail}: {reason} {depth_mm} mm below the rail top, so the gauge point cannot be found")]
+    GaugePoint {
+        rail: String,
+        depth_mm: f64,
+        reason: &'static str,
+    },
+    #[error("contact table: options must be positive: y_step = {y_step} m, y_max = {y_max} m, r0 = {r0} m, gauge = {gauge} m")]
+    Options {
+        y_step: f64,
+        y_max: f64,
+        r0: f64,
+        gauge: f64,
+    },
+    #[error("contact table: at y = {y_mm:.2} mm {reason}")]
+    NoFit { y_mm: f64, reason: &'static str },
+    #[error("contact table: yaw angles must be finite, increasing, within +-0.2 rad: {yaws:?}")]
+    YawAngles { yaws: Vec<f64> },
     #[error("contact table: wheelset shift y = {y_mm:.3} mm is outside the table's range {min_mm:.3} .. {max_mm:.3} mm")]
     OutOfRange { y_mm: f64, min_mm: f64, max_mm: f64 },
     #[error("{file}: cannot read the contact table: {error}")]
@@ -150,27 +167,28 @@ struct Side {
 impl Side {
     fn new(wheel: &Profile, rail: &Profile, o: &TableOptions) -> Result<Side, TableError> {
         let rail = if o.rail_inclination != 0.0 {
-            rail.rotated_as(-o.rail_inclination, super::profile::ProfileKind::Rail)
-                .map_err(|e| TableError::Geometry(e.to_string()))?
+            rail.rotated_as(-o.rail_inclination, super::profile::ProfileKind::Rail)?
         } else {
             rail.clone()
         };
         // rail top and gauge point
         let z_top = rail.z.iter().cloned().fold(f64::INFINITY, f64::min);
         let depth = z_top + o.gauge_depth;
-        let k = rail.z.iter().position(|&z| z <= depth).ok_or_else(|| {
-            TableError::Geometry(format!(
-                "{}: no point within {} mm of the rail top",
-                rail.source,
-                o.gauge_depth * 1e3
-            ))
-        })?;
+        let k = rail
+            .z
+            .iter()
+            .position(|&z| z <= depth)
+            .ok_or_else(|| TableError::GaugePoint {
+                rail: rail.source.clone(),
+                depth_mm: o.gauge_depth * 1e3,
+                reason: "no point within",
+            })?;
         if k == 0 {
-            return Err(TableError::Geometry(format!(
-                "{}: the rail profile does not reach {} mm below its top on the gauge side, so the gauge point cannot be found",
-                rail.source,
-                o.gauge_depth * 1e3
-            )));
+            return Err(TableError::GaugePoint {
+                rail: rail.source.clone(),
+                depth_mm: o.gauge_depth * 1e3,
+                reason: "the profile's gauge side does not reach",
+            });
         }
         let (y0, y1, z0, z1) = (rail.y[k - 1], rail.y[k], rail.z[k - 1], rail.z[k]);
         let y_g = y0 + (depth - z0) / (z1 - z0) * (y1 - y0);
@@ -384,10 +402,12 @@ pub fn generate(
     o: &TableOptions,
 ) -> Result<ContactTable, TableError> {
     if !(o.y_step > 0.0 && o.y_max >= 0.0 && o.r0 > 0.0 && o.gauge > 0.0) {
-        return Err(TableError::Geometry(format!(
-            "options must be positive: y_step = {} m, y_max = {} m, r0 = {} m, gauge = {} m",
-            o.y_step, o.y_max, o.r0, o.gauge
-        )));
+        return Err(TableError::Options {
+            y_step: o.y_step,
+            y_max: o.y_max,
+            r0: o.r0,
+            gauge: o.gauge,
+        });
     }
     let side = Side::new(wheel, rail, o)?;
     let n = (o.y_max / o.y_step).round() as i64;
@@ -405,16 +425,17 @@ pub fn generate(
         let (mut a, mut b) = (-0.05, 0.05);
         let (mut fa, mut fb) = (diff(a, &mut gl, &mut gr), diff(b, &mut gl, &mut gr));
         if !(fa.is_finite() && fb.is_finite()) {
-            return Err(TableError::Geometry(format!(
-                "at y = {:.2} mm the wheel profile reaches beyond the rail profile (profiles that never touch, or a gauge / flange-back distance that does not fit them)",
-                y * 1e3
-            )));
+            return Err(TableError::NoFit {
+                y_mm: y * 1e3,
+                reason: "the wheel profile reaches beyond the rail profile (profiles that never touch, or a gauge / \
+                         flange-back distance that does not fit them)",
+            });
         }
         if fa * fb > 0.0 {
-            return Err(TableError::Geometry(format!(
-                "at y = {:.2} mm no roll angle within +-0.05 rad lets both wheels touch: the profiles do not fit",
-                y * 1e3
-            )));
+            return Err(TableError::NoFit {
+                y_mm: y * 1e3,
+                reason: "no roll angle within +-0.05 rad lets both wheels touch: the profiles do not fit",
+            });
         }
         let mut side_kept = 0;
         let mut phi = 0.0;
@@ -440,10 +461,10 @@ pub fn generate(
         let (il, hl) = side.gaps(y, phi, o.yaw, &mut gl);
         let (ir, hr) = side.gaps(-y, -phi, -o.yaw, &mut gr);
         if !(hl.is_finite() && hr.is_finite()) {
-            return Err(TableError::Geometry(format!(
-                "at y = {:.2} mm the profiles never touch",
-                y * 1e3
-            )));
+            return Err(TableError::NoFit {
+                y_mm: y * 1e3,
+                reason: "the profiles never touch",
+            });
         }
         let z = -0.5 * (hl + hr) - o.r0;
         // the gaps of the other points relative to the contact
@@ -515,6 +536,55 @@ fn point_from(v: &[f64]) -> ContactPoint {
 }
 
 impl ContactTable {
+    /// Writes the plots of the table beside `stem`: `<stem>_delta_r`, `<stem>_contact_angles` and
+    /// `<stem>_contact_positions` (SVG and PNG), against the wheelset shift in mm.
+    pub fn write_plots(&self, stem: &Path) -> Result<(), crate::output::OutputError> {
+        use crate::output::{line_plot_svg, write_plot, Series};
+        let mm = |x: f64| x * 1e3;
+        let side = |name: &'static str, f: &dyn Fn(&TableRow) -> f64| Series {
+            name,
+            points: self.rows.iter().map(|r| (mm(r.y), f(r))).collect(),
+        };
+        let plots: [(&str, &str, &str, Vec<Series>); 3] = [
+            (
+                "delta_r",
+                "Rolling radius difference",
+                "Delta r = r_left - r_right [mm]",
+                vec![side("Delta r", &|r| mm(r.left.radius - r.right.radius))],
+            ),
+            (
+                "contact_angles",
+                "Contact angles (positive leaning towards the track centre)",
+                "contact angle [rad]",
+                vec![
+                    side("left", &|r| r.left.angle),
+                    side("right", &|r| r.right.angle),
+                ],
+            ),
+            (
+                "contact_positions",
+                "Contact positions on the wheels (profile coordinate)",
+                "wheel profile y of the contact [mm]",
+                vec![
+                    side("left", &|r| mm(r.left.wheel_y)),
+                    side("right", &|r| mm(r.right.wheel_y)),
+                ],
+            ),
+        ];
+        for (name, title, ylabel, series) in plots {
+            let svg = line_plot_svg(
+                title,
+                "wheelset lateral shift y [mm] (positive to the left)",
+                ylabel,
+                &series,
+            )?;
+            let mut p = stem.as_os_str().to_owned();
+            p.push(format!("_{name}"));
+            write_plot(Path::new(&p), &svg)?;
+        }
+        Ok(())
+    }
+
     /// CSV text: `y_mm,roll_rad,z_mm`, then for `left_`, `right_`, `left2_`, `right2_` the point columns
     /// (second points empty where there is none). Millimetres as the column names say.
     pub fn to_csv(&self) -> String {
@@ -813,9 +883,9 @@ pub fn generate_yaw(
         || yaws.windows(2).any(|w| w[1] <= w[0])
         || yaws.iter().any(|y| !y.is_finite() || y.abs() > 0.2)
     {
-        return Err(TableError::Geometry(format!(
-            "yaw angles must be finite, increasing, within +-0.2 rad: {yaws:?}"
-        )));
+        return Err(TableError::YawAngles {
+            yaws: yaws.to_vec(),
+        });
     }
     let tables: Result<Vec<ContactTable>, TableError> = yaws
         .par_iter()

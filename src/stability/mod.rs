@@ -26,8 +26,10 @@ pub use eigen::{
 };
 pub use label::{label_mode, BodyGroup, Labeller, ModeClass, Truck, WagonLabeller};
 pub use linearise::{ElementState, LinearSettings, WagonLinear, MIN_SPEED};
-pub use search::{critical_speed, critical_speed_reusing, speed_grid, CriticalSpeed};
-pub use study::{linear_study, write_linear_study, LinearStudy};
+pub use search::{
+    critical_speed, critical_speed_reusing, search_parallel, speed_grid, CriticalSpeed, Search,
+};
+pub use study::{linear_study, write_linear_study, ElementReport, LinearReport, LinearStudy};
 
 use crate::system::SystemError;
 

@@ -77,3 +77,97 @@ pub fn speed_grid(v_min: f64, v_max: f64, step: f64) -> Vec<f64> {
     let n = ((v_max - v_min) / step + 1e-9).floor() as usize;
     (0..=n).map(|k| v_min + k as f64 * step).collect()
 }
+
+/// A search whose grid was evaluated in parallel: the critical speed and what every evaluation returned beside
+/// its growth rate (eigenvalues, a mode label), grid speeds first (in grid order), then the bisection's.
+#[derive(Debug, Clone)]
+pub struct Search<T> {
+    pub critical: CriticalSpeed,
+    pub evaluated: Vec<(f64, T)>,
+}
+
+impl<T> Search<T> {
+    /// What the evaluation at speed `v` returned, if `v` was evaluated.
+    pub fn at(&self, v: f64) -> Option<&T> {
+        self.evaluated.iter().find(|e| e.0 == v).map(|e| &e.1)
+    }
+}
+
+/// The critical-speed search of every linear study: `eval(worker, v)` gives the largest real part at speed `v`
+/// and a by-product. The grid is evaluated in parallel (rayon), split into one run of speeds per thread, each
+/// with its own worker from `make` (a linearisation is mutable state); the bisection that follows is sequential,
+/// on `main`.
+pub fn search_parallel<W, T, E>(
+    grid: &[f64],
+    tol: f64,
+    main: &mut W,
+    make: impl Fn() -> Result<W, E> + Sync,
+    eval: impl Fn(&mut W, f64) -> Result<(f64, T), E> + Sync,
+) -> Result<Search<T>, E>
+where
+    T: Send,
+    E: Send,
+{
+    use rayon::prelude::*;
+    let chunk = grid
+        .len()
+        .div_ceil(rayon::current_num_threads().max(1))
+        .max(1);
+    let parts: Vec<Vec<(f64, f64, T)>> = grid
+        .par_chunks(chunk)
+        .map(|speeds| -> Result<Vec<(f64, f64, T)>, E> {
+            let mut w = make()?;
+            speeds
+                .iter()
+                .map(|&v| eval(&mut w, v).map(|(g, t)| (v, g, t)))
+                .collect()
+        })
+        .collect::<Result<_, _>>()?;
+    let on_grid: Vec<(f64, f64, T)> = parts.into_iter().flatten().collect();
+    let known: Vec<(f64, f64)> = on_grid.iter().map(|x| (x.0, x.1)).collect();
+    let mut evaluated: Vec<(f64, T)> = on_grid.into_iter().map(|x| (x.0, x.2)).collect();
+    let critical = critical_speed_reusing(grid, tol, &known, |v| -> Result<f64, E> {
+        let (g, t) = eval(main, v)?;
+        evaluated.push((v, t));
+        Ok(g)
+    })?;
+    Ok(Search {
+        critical,
+        evaluated,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// growth(v) = v - 7.3 crosses zero at 7.3: bracketed on the grid 1, 2, ..., 10, bisected to 0.01.
+    #[test]
+    fn the_parallel_search_brackets_and_bisects() {
+        let grid = speed_grid(1.0, 10.0, 1.0);
+        let s = search_parallel(
+            &grid,
+            0.01,
+            &mut (),
+            || Ok::<(), ()>(()),
+            |_, v| Ok((v - 7.3, v * 2.0)),
+        )
+        .unwrap();
+        let vc = s.critical.critical_speed_m_s.unwrap();
+        assert!(vc >= 7.3 && vc - 7.3 <= 0.01, "{vc}");
+        // every grid speed once, in order, then the bisection's; the by-product belongs to its speed
+        assert_eq!(&s.critical.speeds_tried[..10], grid.as_slice());
+        assert_eq!(s.at(vc), Some(&(vc * 2.0)));
+        assert_eq!(s.evaluated.len(), s.critical.speeds_tried.len());
+        // stable everywhere: no critical speed
+        let s = search_parallel(
+            &grid,
+            0.01,
+            &mut (),
+            || Ok::<(), ()>(()),
+            |_, v| Ok((-v, ())),
+        )
+        .unwrap();
+        assert_eq!(s.critical.critical_speed_m_s, None);
+    }
+}

@@ -4,12 +4,10 @@
 use super::eigen::{damping_ratio, eigenvalues, eigenvector, max_growth, NEUTRAL};
 use super::label::label_mode;
 use super::linearise::{ElementState, LinearSettings, WagonLinear};
-use super::search::{critical_speed_reusing, speed_grid, CriticalSpeed};
+use super::search::{search_parallel, speed_grid, CriticalSpeed};
 use super::StabilityError;
 use crate::layout::N_DOF;
 use nalgebra::Complex;
-
-type SpeedEigenvalues = (f64, Vec<Complex<f64>>);
 
 /// A linear critical-speed study: the sweep (root locus) and the critical speed with its mode.
 #[derive(Debug, Clone)]
@@ -47,38 +45,28 @@ pub fn linear_study(
         }
     }
     let grid = speed_grid(v_min, v_max, step);
-    // the grid in parallel (rayon), one linearisation per worker; the bisection after it is sequential
-    use rayon::prelude::*;
     let cfg = w.sys.cfg.clone();
-    let settings = w.settings;
-    let elements = w.elements;
-    let chunk = grid
-        .len()
-        .div_ceil(rayon::current_num_threads().max(1))
-        .max(1);
-    let parts: Vec<Vec<SpeedEigenvalues>> = grid
-        .par_chunks(chunk)
-        .map(|speeds| -> Result<Vec<SpeedEigenvalues>, StabilityError> {
+    let (settings, elements) = (w.settings, w.elements);
+    let search = search_parallel(
+        &grid,
+        tol,
+        w,
+        || -> Result<WagonLinear, StabilityError> {
             let mut wl = WagonLinear::straight(cfg.clone(), settings)?;
             // the caller's per-element choices, not the settings' defaults
             wl.elements = elements;
-            speeds
-                .iter()
-                .map(|&v| {
-                    let a = wl.matrix(v)?;
-                    Ok((v, eigenvalues(&a, v)?))
-                })
-                .collect()
-        })
-        .collect::<Result<_, _>>()?;
-    let locus: Vec<(f64, Vec<Complex<f64>>)> = parts.into_iter().flatten().collect();
-    // bracket on the grid already computed, then bisect
-    let known: Vec<(f64, f64)> = locus.iter().map(|(v, ls)| (*v, max_growth(ls).0)).collect();
-    let critical =
-        critical_speed_reusing(&grid, tol, &known, |v| -> Result<f64, StabilityError> {
-            let a = w.matrix(v)?;
-            Ok(max_growth(&eigenvalues(&a, v)?).0)
-        })?;
+            Ok(wl)
+        },
+        |wl, v| -> Result<(f64, Vec<Complex<f64>>), StabilityError> {
+            let a = wl.matrix(v)?;
+            let ls = eigenvalues(&a, v)?;
+            Ok((max_growth(&ls).0, ls))
+        },
+    )?;
+    let critical = search.critical.clone();
+    // the root locus: the grid's eigenvalues (the bisection's are not on the grid)
+    let locus: Vec<(f64, Vec<Complex<f64>>)> =
+        search.evaluated.into_iter().take(grid.len()).collect();
     let (mut mode_label, mut mode_freq_hz) = (String::new(), None);
     if let Some(vc) = critical.critical_speed_m_s {
         let a = w.matrix(vc)?;
@@ -98,6 +86,55 @@ pub fn linear_study(
     })
 }
 
+/// One element's state in a linearisation, as reported.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ElementReport {
+    pub name: String,
+    pub state: ElementState,
+    #[serde(rename = "sliding_damping_N_s_m")]
+    pub sliding_damping: f64,
+}
+
+/// `critical_speed.json` of a linear study.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LinearReport {
+    pub case: String,
+    pub method: &'static str,
+    pub critical_speed_m_s: Option<f64>,
+    pub mode_label: String,
+    pub mode_freq_hz: Option<f64>,
+    pub tolerance_m_s: f64,
+    pub speeds_tried: Vec<f64>,
+    pub max_real_part_1_s: Vec<f64>,
+    pub settings: LinearSettings,
+    pub elements: Vec<ElementReport>,
+}
+
+impl LinearReport {
+    pub fn new(case: &str, s: &LinearStudy) -> LinearReport {
+        LinearReport {
+            case: case.to_string(),
+            method: "linear",
+            critical_speed_m_s: s.critical.critical_speed_m_s,
+            mode_label: s.mode_label.clone(),
+            mode_freq_hz: s.mode_freq_hz,
+            tolerance_m_s: s.critical.tolerance_m_s,
+            speeds_tried: s.critical.speeds_tried.clone(),
+            max_real_part_1_s: s.critical.max_real_part.clone(),
+            settings: s.settings,
+            elements: s
+                .elements
+                .iter()
+                .map(|(n, st, c)| ElementReport {
+                    name: n.clone(),
+                    state: *st,
+                    sliding_damping: *c,
+                })
+                .collect(),
+        }
+    }
+}
+
 /// Writes `critical_speed.json`, `root_locus.csv` and the plots `root_locus` and `damping_vs_speed` (SVG, PNG).
 pub fn write_linear_study(
     dir: &std::path::Path,
@@ -109,19 +146,7 @@ pub fn write_linear_study(
         path: dir.join(f),
         source,
     };
-    let json = serde_json::json!({
-        "case": case,
-        "method": "linear",
-        "critical_speed_m_s": s.critical.critical_speed_m_s,
-        "mode_label": s.mode_label,
-        "mode_freq_hz": s.mode_freq_hz,
-        "tolerance_m_s": s.critical.tolerance_m_s,
-        "speeds_tried": s.critical.speeds_tried,
-        "max_real_part_1_s": s.critical.max_real_part,
-        "settings": s.settings,
-        "elements": s.elements.iter().map(|(n, st, c)| serde_json::json!({
-            "name": n, "state": st, "sliding_damping_N_s_m": c})).collect::<Vec<_>>(),
-    });
+    let json = LinearReport::new(case, s);
     let text = serde_json::to_string_pretty(&json)?;
     write_atomic(&dir.join("critical_speed.json"), &text)
         .map_err(|e| io("critical_speed.json", e))?;

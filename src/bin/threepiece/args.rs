@@ -1,0 +1,432 @@
+//! The command line's arguments (clap), and their conversion into the library's typed inputs with the checks that
+//! name the argument.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use threepiece::contact::table::TableOptions;
+use threepiece::stability::ElementState;
+use threepiece::study::linear::{Curve, LinearChoice};
+use threepiece::trucktest::RigTest;
+
+/// Dynamics of freight wagons on three-piece trucks (the C66 model of Xia, Cole & Wolfs).
+///
+/// With no command, runs the paper's built-in cases (4.1, 4.2, 4.3, 4.4) into out/<case>.
+#[derive(Parser)]
+#[command(version, about, long_about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Static equilibrium on straight level track (wheel/rail contact and adapter friction as linear stand-ins).
+    Equilibrium {
+        /// Parameter set: `loaded`, `empty` (built in) or the path of a TOML parameter file.
+        #[arg(long, default_value = "loaded")]
+        params: String,
+        /// Folder for equilibrium_<name>.csv.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
+    /// Print the state layout, the element layout and the parameters of a parameter set.
+    Info {
+        #[arg(long, default_value = "loaded")]
+        params: String,
+    },
+    /// Contact table (the paper's WRKIN) of a wheel and a rail profile, written as CSV with SVG plots of Delta-r,
+    /// contact angles and contact positions beside it (TABLE_delta_r.svg, ...).
+    ///
+    /// W and R are profile files (.prw/.prr SIMPACK, else two columns y z in mm, SIMPACK axes: y to the field
+    /// side, z down) or the built-in names `s1002` (the shipped Manchester benchmark S1002), `s1002-analytic`
+    /// (EN 13715 definition) and `uic60` (the shipped Manchester UIC60, already inclined 1:40).
+    ContactTable(ContactTableArgs),
+    /// Run a built-in case (see `cases`) or a scenario file: time histories (history.csv, history.parquet), plots
+    /// (SVG, PNG) and summary.json in --out. A case with several adapter friction pairs (or speeds) runs each, in
+    /// parallel, into its own sub-folder (mu_<static>_<kinetic>, or mu_<static>_<kinetic>_v<speed>) and puts the
+    /// first one's outputs, and a summary of all, in --out.
+    Run(RunArgs),
+    /// List the built-in cases.
+    Cases,
+    /// Eigenvalues of the wagon linearised about its centred equilibrium on straight track (or, with
+    /// --curve-radius-m, about its steady curving state) at --speed, as CSV
+    /// `re,im,freq_hz,damping_ratio,label` on standard output, one row per eigenvalue (one of each conjugate
+    /// pair), least damped first. re, im in 1/s; label: the body group and coordinates that dominate the mode.
+    Eigen(EigenArgs),
+    /// Critical speed: `linear` (default) = the lowest speed at which an eigenvalue's damping crosses zero
+    /// (bracketed on a speed grid, bisection to 0.01 m/s); `nonlinear` = simulation over the sinusoidal
+    /// alignment of the paper's Fig. 21 then perfect track, at grid speeds in parallel until the leading
+    /// wheelset's oscillation does not decay, refined by a parallel section search (--ramp adds the ramp-down
+    /// procedure). Writes critical_speed.json (and plots) into --out.
+    CriticalSpeed(CriticalArgs),
+    /// Parameter study: the nonlinear critical speed (the procedure of `critical-speed --method nonlinear`) over a
+    /// grid of adapter friction pairs, for the empty and the loaded wagon, on the track of a case (default 4.4).
+    /// Writes parameter_study.csv, parameter_study.json and the plot parameter_study.svg/.png into --out.
+    ParameterStudy(StudyArgs),
+    /// Equivalent conicity (EN 15302, linear regression method) against amplitude, as CSV
+    /// `amplitude_mm,tan_gamma_e`, from a Delta-r file (--delta-r) or from profiles (--wheel, --rail).
+    Conicity(ConicityArgs),
+    /// Virtual truck tests on a rig: `warp` (the bolster yawed against its side frames: the wedges' warp loop) or
+    /// `rotation` (the truck yawed under the car body on its centre bowl and side bearers: EN 14363's bogie
+    /// rotational resistance), through the quasi-static cycle 0 -> +A -> -A -> +A. Writes warp.csv / rotation.csv
+    /// (`angle_rad,moment_Nm`), summary.json and a plot of the loop into --out.
+    TruckTest(TruckTestArgs),
+    /// List the shipped wheel and rail profiles (usable by name as --wheel / --rail) with their source and licence,
+    /// as CSV `name,kind,file,source,licence,description`.
+    Profiles,
+}
+
+#[derive(clap::Args)]
+pub struct TruckTestArgs {
+    /// the test
+    #[arg(value_enum)]
+    pub test: RigTest,
+    /// vehicle parameters: `loaded`, `empty` (built in) or a TOML parameter file
+    #[arg(long, default_value = "empty")]
+    pub params: String,
+    /// friction parameter file (default: the built-in params/friction.toml)
+    #[arg(long)]
+    pub friction: Option<PathBuf>,
+    /// amplitude of the imposed angle (mrad); default 5 (warp), 30 (rotation)
+    #[arg(long)]
+    pub amplitude_mrad: Option<f64>,
+    /// which truck: 1 (leading) or 2 (trailing)
+    #[arg(long, default_value_t = 1)]
+    pub truck: usize,
+    /// output folder
+    #[arg(long, default_value = "out/truck-test")]
+    pub out: PathBuf,
+}
+
+#[derive(clap::Args)]
+pub struct RunArgs {
+    /// built-in case name (`threepiece cases`) or scenario file (TOML)
+    pub case: String,
+    /// output folder
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// run only this far (m) instead of the scenario's distance
+    #[arg(long)]
+    pub distance_m: Option<f64>,
+    /// relative tolerance of the integrator (default: the scenario's, 1e-3)
+    #[arg(long)]
+    pub rtol: Option<f64>,
+    /// steps between Jacobian evaluations of the integrator (default 20)
+    #[arg(long)]
+    pub jac_age: Option<usize>,
+}
+
+#[derive(clap::Args)]
+pub struct LinearArgs {
+    /// adapters in the linear model: `stuck` (stick spring and damper) or `sliding` (equivalent damping)
+    #[arg(long, default_value = "stuck")]
+    pub adapters: ElementState,
+    /// wedge faces in the linear model: `stuck` or `sliding`
+    #[arg(long, default_value = "stuck")]
+    pub wedges: ElementState,
+    /// centre bowls and side bearers in the linear model: `stuck` or `sliding`
+    #[arg(long, default_value = "stuck")]
+    pub bearings: ElementState,
+    /// sliding velocity amplitude (m/s) for the equivalent damping 4 mu_k N / (pi v) of sliding elements
+    #[arg(long, default_value_t = 0.05)]
+    pub sliding_velocity: f64,
+    /// which of the scenario's adapter friction pairs (0 = the first)
+    #[arg(long, default_value_t = 0)]
+    pub pair: usize,
+    /// single elements to treat as sliding, comma separated (`adapter_1L,wedge_2R_front,bowl_1,sidebearer_1L`),
+    /// whatever --adapters, --wedges and --bearings say
+    #[arg(long)]
+    pub sliding_elements: Option<String>,
+}
+
+#[derive(clap::Args)]
+pub struct EigenArgs {
+    /// built-in case name (`threepiece cases`) or scenario file (TOML): its vehicle and friction
+    pub case: String,
+    /// forward speed (m/s)
+    #[arg(long)]
+    pub speed: f64,
+    #[command(flatten)]
+    pub curve: CurveArgs,
+    #[command(flatten)]
+    pub linear: LinearArgs,
+}
+
+#[derive(clap::Args)]
+pub struct CurveArgs {
+    /// linearise about the steady curving state in a curve of this radius (m) instead of straight track
+    #[arg(long)]
+    pub curve_radius_m: Option<f64>,
+    /// the curve's superelevation (mm), with --curve-radius-m
+    #[arg(long, default_value_t = 0.0)]
+    pub cant_mm: f64,
+    /// the curve's direction, with --curve-radius-m
+    #[arg(long, value_enum, default_value_t = CurveDirection::Left)]
+    pub curve_direction: CurveDirection,
+}
+
+impl CurveArgs {
+    /// The curve, or None for straight track.
+    pub fn curve(&self) -> Result<Option<Curve>> {
+        let Some(r) = self.curve_radius_m else {
+            return Ok(None);
+        };
+        anyhow::ensure!(
+            r > 0.0,
+            "--curve-radius-m {r}: expected a radius greater than zero (m)"
+        );
+        anyhow::ensure!(
+            self.cant_mm >= 0.0,
+            "--cant-mm {}: expected zero or more",
+            self.cant_mm
+        );
+        let sign = match self.curve_direction {
+            CurveDirection::Left => 1.0,
+            CurveDirection::Right => -1.0,
+        };
+        Ok(Some(Curve {
+            curvature_1_m: sign / r,
+            superelevation_m: 1e-3 * self.cant_mm,
+        }))
+    }
+}
+
+#[derive(clap::Args)]
+pub struct CriticalArgs {
+    /// built-in case name or scenario file (TOML)
+    pub case: String,
+    /// `linear` (eigenvalues) or `nonlinear` (simulation)
+    #[arg(long, value_enum, default_value_t = Method::Linear)]
+    pub method: Method,
+    /// output folder
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// speed range searched (m/s): lowest, highest, grid step (default: the scenario's [stability] table, else
+    /// 2, 60 and 1 (linear) or 2 (nonlinear))
+    #[arg(long)]
+    pub v_min: Option<f64>,
+    #[arg(long)]
+    pub v_max: Option<f64>,
+    #[arg(long)]
+    pub v_step: Option<f64>,
+    /// bracket tolerance (m/s); default 0.01 (linear), the scenario's (0.25) for nonlinear
+    #[arg(long)]
+    pub tol: Option<f64>,
+    /// nonlinear: also run the ramp-down procedure from --v-max down to --v-min for comparison
+    #[arg(long)]
+    pub ramp: bool,
+    /// linear only: the critical speed in a curve (a steady curving state at every speed tried)
+    #[command(flatten)]
+    pub curve: CurveArgs,
+    #[command(flatten)]
+    pub linear: LinearArgs,
+}
+
+#[derive(clap::Args)]
+pub struct StudyArgs {
+    /// the case whose track, irregularity and [stability] search are used
+    #[arg(long, default_value = "4.4")]
+    pub case: String,
+    /// adapter friction pairs static/kinetic, comma separated
+    #[arg(long, default_value = "0.5/0.4,0.4/0.3,0.3/0.25,0.25/0.2")]
+    pub pairs: String,
+    /// vehicles: built-in `empty`, `loaded` or parameter files, comma separated
+    #[arg(long, default_value = "empty,loaded")]
+    pub vehicles: String,
+    /// output folder
+    #[arg(long, default_value = "out/parameter_study")]
+    pub out: PathBuf,
+}
+
+#[derive(clap::Args)]
+pub struct ProfileArgs {
+    /// track gauge (mm), measured --gauge-depth-mm below the rail top
+    #[arg(long, default_value_t = 1435.0)]
+    pub gauge_mm: f64,
+    /// depth below the rail top at which the gauge is measured (mm)
+    #[arg(long, default_value_t = 14.0)]
+    pub gauge_depth_mm: f64,
+    /// distance between the flange backs of the two wheels (mm)
+    #[arg(long, default_value_t = 1360.0)]
+    pub flange_back_mm: f64,
+    /// lateral position of the flange back in the wheel file's coordinates (mm)
+    #[arg(long, default_value_t = -70.0, allow_negative_numbers = true)]
+    pub flange_back_position_mm: f64,
+    /// nominal rolling radius (mm): the wheel radius at the profile's z = 0
+    #[arg(long, default_value_t = 460.0)]
+    pub r0_mm: f64,
+    /// rail inclination applied to the rail profile, as an angle in rad or as `1:N`; 0 when the file is inclined
+    #[arg(long, default_value = "0")]
+    pub rail_inclination: String,
+    /// largest wheelset shift (mm)
+    #[arg(long, default_value_t = 10.0)]
+    pub y_max_mm: f64,
+    /// step of the wheelset shift (mm)
+    #[arg(long, default_value_t = 0.1)]
+    pub y_step_mm: f64,
+}
+
+#[derive(clap::Args)]
+pub struct ContactTableArgs {
+    /// wheel profile: file or built-in name
+    #[arg(long)]
+    pub wheel: String,
+    /// rail profile: file or built-in name
+    #[arg(long)]
+    pub rail: String,
+    /// output CSV
+    #[arg(long)]
+    pub out: PathBuf,
+    /// add a yaw dimension: rows for every shift at every yaw from -Y to +Y mrad (with --yaw-step-mrad), a
+    /// `yaw_rad` column first and `left_contact_x_mm`, `right_contact_x_mm` (the contact points ahead of the wheels'
+    /// centres) last
+    #[arg(long, requires = "yaw_step_mrad")]
+    pub yaw_max_mrad: Option<f64>,
+    /// step of the yaw angles (mrad)
+    #[arg(long, requires = "yaw_max_mrad")]
+    pub yaw_step_mrad: Option<f64>,
+    #[command(flatten)]
+    pub geometry: ProfileArgs,
+}
+
+#[derive(clap::Args)]
+pub struct ConicityArgs {
+    /// two columns: lateral shift y (mm), Delta r = r_left - r_right (mm); whitespace or comma separated
+    #[arg(long, conflicts_with_all = ["wheel", "rail"])]
+    pub delta_r: Option<PathBuf>,
+    /// wheel profile (with --rail): the Delta-r function comes from their contact table
+    #[arg(long, requires = "rail")]
+    pub wheel: Option<String>,
+    #[arg(long, requires = "wheel")]
+    pub rail: Option<String>,
+    /// amplitudes as FROM:STEP:TO (mm); the amplitude is half the peak-to-peak lateral motion
+    #[arg(long, default_value = "1:0.1:7")]
+    pub amplitudes_mm: String,
+    /// also write the curve as a plot, STEM.svg and STEM.png (the CSV still goes to standard output)
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    #[command(flatten)]
+    pub geometry: ProfileArgs,
+}
+
+/// The critical-speed method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Method {
+    /// eigenvalues of the linearised wagon
+    Linear,
+    /// time simulation
+    Nonlinear,
+}
+
+/// A curve's direction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CurveDirection {
+    Left,
+    Right,
+}
+
+impl LinearArgs {
+    /// The library's linearisation choices.
+    pub fn choice(&self) -> LinearChoice {
+        LinearChoice {
+            settings: threepiece::stability::LinearSettings {
+                adapters: self.adapters,
+                wedges: self.wedges,
+                bearings: self.bearings,
+                sliding_velocity_m_s: self.sliding_velocity,
+            },
+            pair: self.pair,
+            sliding_elements: self
+                .sliding_elements
+                .as_deref()
+                .map(|l| l.split(',').map(|n| n.trim().to_string()).collect())
+                .unwrap_or_default(),
+        }
+    }
+}
+
+/// A rail inclination given as an angle in rad or as `1:N`.
+pub fn parse_inclination(s: &str) -> Result<f64> {
+    if let Some((a, b)) = s.split_once(':') {
+        let (a, b): (f64, f64) = (a.trim().parse()?, b.trim().parse()?);
+        anyhow::ensure!(
+            b > 0.0 && a >= 0.0,
+            "--rail-inclination `{s}`: expected 1:N with N > 0"
+        );
+        Ok((a / b).atan())
+    } else {
+        s.trim()
+            .parse::<f64>()
+            .with_context(|| format!("--rail-inclination `{s}`: expected an angle in rad or 1:N"))
+    }
+}
+
+/// FROM:STEP:TO (mm) as the list of values, at most 100000 of them.
+pub fn parse_range(s: &str) -> Result<Vec<f64>> {
+    let p: Vec<f64> = s
+        .split(':')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .with_context(|| format!("--amplitudes-mm `{s}`: expected FROM:STEP:TO in mm"))?;
+    anyhow::ensure!(
+        p.len() == 3 && p.iter().all(|x| x.is_finite()) && p[1] > 0.0 && p[2] >= p[0] && p[0] > 0.0,
+        "--amplitudes-mm `{s}`: expected FROM:STEP:TO, finite, with 0 < FROM <= TO and STEP > 0"
+    );
+    let n = ((p[2] - p[0]) / p[1] + 1e-9).floor();
+    anyhow::ensure!(
+        n <= 100_000.0,
+        "--amplitudes-mm `{s}`: {n} amplitudes; at most 100000"
+    );
+    let n = n as usize;
+    Ok((0..=n).map(|k| p[0] + k as f64 * p[1]).collect())
+}
+
+/// Adapter friction pairs `static/kinetic`, comma separated.
+pub fn parse_pairs(s: &str) -> Result<Vec<(f64, f64)>> {
+    s.split(',')
+        .map(|p| {
+            let (a, b) = p.trim().split_once('/').ok_or_else(|| {
+                anyhow::anyhow!("--pairs: `{p}` is not static/kinetic (e.g. 0.4/0.3)")
+            })?;
+            let (a, b): (f64, f64) = (a.trim().parse()?, b.trim().parse()?);
+            anyhow::ensure!(
+                (0.0..=1.0).contains(&a) && (0.0..=1.0).contains(&b) && a >= b,
+                "--pairs: `{p}`: expected coefficients in [0, 1] with static not below kinetic"
+            );
+            Ok((a, b))
+        })
+        .collect()
+}
+
+impl ProfileArgs {
+    /// The table generator's options (SI units).
+    pub fn options(&self) -> Result<TableOptions> {
+        for (name, v) in [
+            ("--gauge-mm", self.gauge_mm),
+            ("--r0-mm", self.r0_mm),
+            ("--y-step-mm", self.y_step_mm),
+            ("--flange-back-mm", self.flange_back_mm),
+        ] {
+            anyhow::ensure!(
+                v.is_finite() && v > 0.0,
+                "{name} = {v}: expected a positive length in mm"
+            );
+        }
+        anyhow::ensure!(
+            self.y_max_mm >= 0.0 && self.gauge_depth_mm >= 0.0,
+            "--y-max-mm and --gauge-depth-mm must not be negative"
+        );
+        Ok(TableOptions {
+            gauge: self.gauge_mm * 1e-3,
+            gauge_depth: self.gauge_depth_mm * 1e-3,
+            flange_back: self.flange_back_mm * 1e-3,
+            flange_back_position: self.flange_back_position_mm * 1e-3,
+            r0: self.r0_mm * 1e-3,
+            rail_inclination: parse_inclination(&self.rail_inclination)?,
+            y_max: self.y_max_mm * 1e-3,
+            y_step: self.y_step_mm * 1e-3,
+            ..TableOptions::default()
+        })
+    }
+}

@@ -1,0 +1,464 @@
+//! The threepiece command line: parses the arguments ([`args`]), checks the numbers it is given (naming the
+//! argument), and dispatches to the library's studies ([`threepiece::study`]), which compute and write.
+//!
+//! Exit codes: 0 success, 1 a run that failed (bad input file or value, numerical failure), 2 a bad command line
+//! (clap: an unknown command or option, a value that does not parse, a choice not among the listed ones).
+
+mod args;
+
+use anyhow::{Context, Result};
+use args::*;
+use clap::Parser;
+use std::io::Write;
+use std::path::Path;
+use threepiece::contact::conicity::DeltaR;
+use threepiece::contact::profile::Profile;
+use threepiece::contact::table;
+use threepiece::equilibrium::{self, StandIns};
+use threepiece::layout::{self, ElementLayout};
+use threepiece::params::Params;
+use threepiece::scenario::Scenario;
+use threepiece::stability::MIN_SPEED;
+use threepiece::study::{self, linear::SpeedSearch};
+use threepiece::wagon::{TrackInputs, Wagon};
+
+fn main() -> std::process::ExitCode {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            // one readable line: the error and its causes, no backtrace
+            eprintln!("threepiece: error: {e:#}");
+            std::process::ExitCode::from(1)
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        None => {
+            // the paper's cases into out/<case>; a case that fails does not stop the others
+            let mut failed = Vec::new();
+            for (case, _, _) in threepiece::scenario::BUILTIN {
+                let args = RunArgs {
+                    case: case.to_string(),
+                    out: Path::new("out").join(case),
+                    distance_m: None,
+                    rtol: None,
+                    jac_age: None,
+                };
+                if let Err(e) = run_case(&args) {
+                    eprintln!("threepiece: error: {e:#}");
+                    failed.push(*case);
+                }
+            }
+            anyhow::ensure!(
+                failed.is_empty(),
+                "case(s) {} failed (their outputs so far are in out/)",
+                failed.join(", ")
+            );
+        }
+        Some(Command::Equilibrium { params, out }) => equilibrium_report(&params, &out)?,
+        Some(Command::Run(a)) => run_case(&a)?,
+        Some(Command::Cases) => {
+            let mut so = std::io::stdout().lock();
+            for (name, desc, _) in threepiece::scenario::BUILTIN {
+                writeln!(so, "{name:6} {desc}")?;
+            }
+        }
+        Some(Command::ContactTable(a)) => contact_table(&a)?,
+        Some(Command::Eigen(a)) => eigen(&a)?,
+        Some(Command::ParameterStudy(a)) => parameter_study(&a)?,
+        Some(Command::CriticalSpeed(a)) => critical_speed(&a)?,
+        Some(Command::Conicity(a)) => conicity(&a)?,
+        Some(Command::TruckTest(a)) => truck_test(&a)?,
+        Some(Command::Profiles) => profiles()?,
+        Some(Command::Info { params }) => info(&params)?,
+    }
+    Ok(())
+}
+
+/// A progress bar of `len` `unit`s with a message in front (indicatif).
+fn progress_bar(len: u64, unit: &str, msg: String) -> indicatif::ProgressBar {
+    let pb = indicatif::ProgressBar::new(len);
+    let template = format!("{{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit} ({{elapsed}})");
+    if let Ok(style) = indicatif::ProgressStyle::with_template(&template) {
+        pb.set_style(style);
+    }
+    pb.set_message(msg);
+    pb
+}
+
+fn load_profile(name: &str) -> Result<Profile> {
+    if name == "s1002-analytic" {
+        return Ok(threepiece::contact::profile::s1002(1e-4));
+    }
+    if let Some(s) = threepiece::contact::shipped(name) {
+        return Ok(s.profile()?);
+    }
+    Ok(threepiece::contact::profile::read_profile(Path::new(name))?)
+}
+
+fn contact_table(a: &ContactTableArgs) -> Result<()> {
+    let (w, r) = (load_profile(&a.wheel)?, load_profile(&a.rail)?);
+    if let Some(d) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+    }
+    let t = if let (Some(ymax), Some(step)) = (a.yaw_max_mrad, a.yaw_step_mrad) {
+        anyhow::ensure!(
+            (0.0..=200.0).contains(&ymax),
+            "--yaw-max-mrad {ymax}: expected 0 to 200 mrad"
+        );
+        anyhow::ensure!(
+            step.is_finite() && step > 0.0 && ymax / step <= 500.0,
+            "--yaw-step-mrad {step}: expected a positive step, at most 500 steps to --yaw-max-mrad"
+        );
+        let n = (ymax / step).round() as i64;
+        let yaws: Vec<f64> = (-n..=n).map(|k| k as f64 * step * 1e-3).collect();
+        let started = std::time::Instant::now();
+        let yt = table::generate_yaw(&w, &r, &a.geometry.options()?, &yaws)?;
+        log::info!(
+            "{} shifts x {} yaw angles in {:.2} s",
+            yt.tables[0].rows.len(),
+            yaws.len(),
+            started.elapsed().as_secs_f64()
+        );
+        yt.write(&a.out)?;
+        yt.at_zero().clone()
+    } else {
+        let t = table::generate(&w, &r, &a.geometry.options()?)?;
+        t.write(&a.out)?;
+        t
+    };
+    let stem = a.out.with_extension("");
+    t.write_plots(&stem)?;
+    let two = t
+        .rows
+        .iter()
+        .filter(|r| r.left2.is_some() || r.right2.is_some())
+        .count();
+    log::info!(
+        "{}: {} lateral positions, {} with two-point contact; plots {}_*.svg",
+        a.out.display(),
+        t.rows.len(),
+        two,
+        stem.display()
+    );
+    Ok(())
+}
+
+fn conicity(a: &ConicityArgs) -> Result<()> {
+    let dr = if let Some(f) = &a.delta_r {
+        let text = std::fs::read_to_string(f)
+            .with_context(|| format!("{}: cannot read the Delta-r file", f.display()))?;
+        let pts = threepiece::contact::profile::parse_two_column(&text, &f.display().to_string())?;
+        DeltaR::new(pts.iter().map(|(y, d)| (y * 1e-3, d * 1e-3)).collect())
+            .with_context(|| format!("{}", f.display()))?
+    } else if let (Some(w), Some(r)) = (&a.wheel, &a.rail) {
+        let t = table::generate(&load_profile(w)?, &load_profile(r)?, &a.geometry.options()?)?;
+        DeltaR::new(t.delta_r())?
+    } else {
+        anyhow::bail!("give either --delta-r FILE or --wheel W --rail R");
+    };
+    let mut so = std::io::stdout().lock();
+    writeln!(so, "amplitude_mm,tan_gamma_e")?;
+    let mut unreachable = Vec::new();
+    let mut pts: Vec<(f64, f64)> = Vec::new();
+    for amp in parse_range(&a.amplitudes_mm)? {
+        match dr.equivalent_conicity(amp * 1e-3) {
+            Ok(c) => {
+                writeln!(so, "{amp:.3},{c:.6}")?;
+                pts.push((amp, c));
+            }
+            Err(e) => {
+                writeln!(so, "{amp:.3},unreachable")?;
+                unreachable.push(e.to_string());
+            }
+        }
+    }
+    if let Some(first) = unreachable.first() {
+        log::warn!("{} amplitude(s) not reached by the data ({first}); reported as `unreachable`, not extrapolated", unreachable.len());
+    }
+    if let Some(stem) = &a.plot {
+        let name = match (&a.wheel, &a.rail) {
+            (Some(w), Some(r)) => format!("{w} on {r}"),
+            _ => a
+                .delta_r
+                .as_ref()
+                .map(|f| f.display().to_string())
+                .unwrap_or_default(),
+        };
+        let svg = threepiece::output::line_plot_svg(
+            &format!("equivalent conicity (EN 15302 regression): {name}"),
+            "amplitude [mm] (half the peak-to-peak motion about its centre)",
+            "tan(gamma_e) [-]",
+            &[threepiece::output::Series {
+                name: &name,
+                points: pts,
+            }],
+        )?;
+        threepiece::output::write_plot(stem, &svg)?;
+    }
+    Ok(())
+}
+
+fn equilibrium_report(set: &str, out: &Path) -> Result<()> {
+    let params = Params::builtin_or_file(set)?;
+    let mut wagon = Wagon::new(&params);
+    let eq = equilibrium::solve(
+        &mut wagon,
+        &TrackInputs::straight(),
+        0.0,
+        &StandIns::default(),
+    )?;
+    let layout = ElementLayout::new();
+    let weight = params.total_mass() * threepiece::GRAVITY;
+    let mut csv = String::from("element,load_N\n");
+    for (n, q) in layout.wheel_names().iter().zip(&eq.wheel_loads) {
+        csv += &format!("{n},{q:.3}\n");
+    }
+    for (n, q) in layout.adapter_names().iter().zip(&eq.adapter_loads) {
+        csv += &format!("{n},{q:.3}\n");
+    }
+    let name = Path::new(set)
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or(set);
+    let path = out.join(format!("equilibrium_{name}.csv"));
+    threepiece::output::write_atomic(&path, &csv)
+        .with_context(|| format!("writing {}", path.display()))?;
+    let sum: f64 = eq.wheel_loads.iter().sum();
+    let mut so = std::io::stdout().lock();
+    writeln!(so, "{} ({}): weight {:.1} kN, wheel loads sum {:.1} kN, each {:.2} kN, adapter loads {:.2} kN; car body sinks {:.1} mm; {} Newton iterations -> {}",
+        set, params.source.display(), weight / 1e3, sum / 1e3, eq.wheel_loads[0] / 1e3, eq.adapter_loads[0] / 1e3,
+        -1e3 * eq.q[layout::dof(layout::body::CARBODY, layout::Dof::Z)], eq.iterations, path.display())?;
+    Ok(())
+}
+
+fn eigen(a: &EigenArgs) -> Result<()> {
+    anyhow::ensure!(
+        a.speed.is_finite() && a.speed >= MIN_SPEED && a.speed <= 200.0,
+        "--speed {}: expected a speed from {MIN_SPEED} to 200 m/s (the linearised creep forces grow as 1/V: at \
+         rest the wheel/rail coupling is singular)",
+        a.speed
+    );
+    let sc = Scenario::load(&a.case)?;
+    let modes = study::linear::eigen(&sc, &a.linear.choice(), a.speed, a.curve.curve()?)?;
+    let mut so = std::io::stdout().lock();
+    writeln!(so, "re,im,freq_hz,damping_ratio,label")?;
+    for m in &modes {
+        writeln!(
+            so,
+            "{:.9e},{:.9e},{:.6},{:.6},{}",
+            m.eigenvalue.re, m.eigenvalue.im, m.freq_hz, m.damping_ratio, m.label
+        )?;
+    }
+    Ok(())
+}
+
+fn critical_speed(a: &CriticalArgs) -> Result<()> {
+    let mut sc = Scenario::load(&a.case)?;
+    let st = &mut sc.stability;
+    st.v_min = a.v_min.unwrap_or(st.v_min);
+    st.v_max = a.v_max.unwrap_or(st.v_max);
+    anyhow::ensure!(
+        st.v_min.is_finite()
+            && st.v_max.is_finite()
+            && st.v_min >= MIN_SPEED
+            && st.v_max > st.v_min
+            && st.v_max <= 200.0,
+        "--v-min {} --v-max {}: expected {MIN_SPEED} <= v-min < v-max <= 200 m/s",
+        st.v_min,
+        st.v_max,
+    );
+    for (name, v) in [("--v-step", a.v_step), ("--tol", a.tol)] {
+        if let Some(v) = v {
+            anyhow::ensure!(
+                v.is_finite() && v > 0.0 && (st.v_max - st.v_min) / v <= 100_000.0,
+                "{name} {v}: expected a positive value (m/s), at most 100000 steps over the range"
+            );
+        }
+    }
+    let (v_min, v_max) = (st.v_min, st.v_max);
+    let choice = a.linear.choice();
+    match (a.method, a.curve.curve()?) {
+        (Method::Linear, Some(curve)) => {
+            let search = SpeedSearch {
+                v_min,
+                v_max,
+                step: a.v_step.unwrap_or(2.0),
+                tol: a.tol.unwrap_or(0.01),
+            };
+            let mut r = study::linear::curving_critical_speed(&sc, &choice, curve, &search)?;
+            r.case = a.case.clone();
+            r.write(&a.out)?;
+            log::info!(
+                "case {} in the curve (R {:.0} m, {:.0} mm): linear critical speed {} ({}), {} speeds",
+                a.case,
+                1.0 / curve.curvature_1_m.abs(),
+                1e3 * curve.superelevation_m,
+                study::speed_or_none(r.critical_speed_m_s, v_max),
+                r.mode_label,
+                r.speeds_tried.len()
+            );
+        }
+        (Method::Linear, None) => {
+            let search = SpeedSearch {
+                v_min,
+                v_max,
+                step: a.v_step.unwrap_or(1.0),
+                tol: a.tol.unwrap_or(0.01),
+            };
+            let report = study::linear::critical_speed(&sc, &choice, &search)?;
+            std::fs::create_dir_all(&a.out)
+                .with_context(|| format!("creating {}", a.out.display()))?;
+            threepiece::stability::write_linear_study(&a.out, &a.case, &report)?;
+            log::info!(
+                "case {}: linear critical speed {} ({}), {} speeds, into {}",
+                a.case,
+                study::speed_or_none(report.critical.critical_speed_m_s, v_max),
+                report.mode_label,
+                report.critical.speeds_tried.len(),
+                a.out.display()
+            );
+        }
+        (Method::Nonlinear, _) => {
+            st.v_step = a.v_step.unwrap_or(st.v_step);
+            st.tolerance = a.tol.unwrap_or(st.tolerance);
+            let report = study::nonlinear::critical_speed(&sc, a.ramp, &a.out, |n, pair| {
+                progress_bar(
+                    n as u64,
+                    "simulations",
+                    format!(
+                        "case {} adapters {}/{}: nonlinear critical speed",
+                        sc.case, pair.0, pair.1
+                    ),
+                )
+            })?;
+            report.write(&a.out)?;
+        }
+    }
+    Ok(())
+}
+
+fn parameter_study(a: &StudyArgs) -> Result<()> {
+    let pairs = parse_pairs(&a.pairs)?;
+    let base = Scenario::load(&a.case)?;
+    let vehicles: Vec<String> = a
+        .vehicles
+        .split(',')
+        .map(|v| v.trim().to_string())
+        .collect();
+    let pb = progress_bar(
+        (pairs.len() * vehicles.len()) as u64,
+        "searches",
+        "parameter study".into(),
+    );
+    let report = study::parameter::run(&base, &vehicles, &pairs, Some(&pb))?;
+    pb.finish_and_clear();
+    report.write(&a.out)?;
+    Ok(())
+}
+
+fn run_case(a: &RunArgs) -> Result<()> {
+    let sc = Scenario::load(&a.case)?;
+    let distance = a.distance_m.unwrap_or(sc.distance);
+    anyhow::ensure!(
+        distance.is_finite() && distance > 0.0,
+        "--distance-m must be positive"
+    );
+    let mut opts = threepiece::integrate::Options::default();
+    let rtol = a.rtol.unwrap_or(sc.rtol);
+    anyhow::ensure!(
+        rtol.is_finite() && rtol > 0.0 && rtol <= 0.1,
+        "--rtol {rtol}: expected a relative tolerance in (0, 0.1]"
+    );
+    opts = opts.tighter(opts.rtol / rtol);
+    if let Some(a) = a.jac_age {
+        anyhow::ensure!(a >= 1, "--jac-age must be at least 1");
+        opts.jac_age_max = a;
+    }
+    let settings = study::run::RunSettings {
+        distance_m: distance,
+        options: opts,
+    };
+    let multi = indicatif::MultiProgress::new();
+    study::run::run(&sc, &settings, &a.out, |distance, pair, speed| {
+        multi.add(progress_bar(
+            distance as u64,
+            "m",
+            format!(
+                "case {} adapters {}/{} at {speed} m/s",
+                sc.case, pair.0, pair.1
+            ),
+        ))
+    })?;
+    Ok(())
+}
+
+fn truck_test(a: &TruckTestArgs) -> Result<()> {
+    let friction = match &a.friction {
+        Some(f) => threepiece::friction::FrictionParams::load(f)?,
+        None => threepiece::friction::FrictionParams::builtin(),
+    };
+    let amp_mrad = a
+        .amplitude_mrad
+        .unwrap_or(study::truck::default_amplitude_mrad(a.test));
+    anyhow::ensure!(
+        amp_mrad.is_finite() && amp_mrad > 0.0 && amp_mrad <= 100.0,
+        "--amplitude-mrad {amp_mrad}: expected a value above 0 and at most 100"
+    );
+    let r = study::truck::run(a.test, &a.params, &friction, a.truck, amp_mrad)?;
+    r.write(&a.out)?;
+    log::info!(
+        "truck-test {}: elastic {:.3e} N m/rad, breakout {:?} N m, loop {:.2} J, max {:.0} N m -> {}",
+        a.test.name(),
+        r.elastic_stiffness,
+        r.breakout_moment,
+        r.loop_energy,
+        r.max_moment,
+        a.out.display()
+    );
+    Ok(())
+}
+
+fn profiles() -> Result<()> {
+    let mut so = std::io::stdout().lock();
+    writeln!(so, "name,kind,file,source,licence,description")?;
+    for p in threepiece::contact::SHIPPED {
+        let kind = match p.kind {
+            threepiece::contact::profile::ProfileKind::Wheel => "wheel",
+            threepiece::contact::profile::ProfileKind::Rail => "rail",
+        };
+        let q = |t: &str| format!("\"{}\"", t.replace('"', "'"));
+        writeln!(
+            so,
+            "{},{kind},{},{},{},{}",
+            p.name,
+            p.file,
+            q(p.source),
+            q(p.licence),
+            q(p.description)
+        )?;
+    }
+    Ok(())
+}
+
+fn info(params: &str) -> Result<()> {
+    let p = Params::builtin_or_file(params)?;
+    let mut so = std::io::stdout().lock();
+    writeln!(so, "state layout (q index: body.dof):")?;
+    for i in 0..layout::N_DOF {
+        writeln!(so, "  {i:2}  {}", layout::state_name(i))?;
+    }
+    writeln!(so, "parameters ({}):", p.source.display())?;
+    for (info, v) in threepiece_generated::wagon::PARAMS.iter().zip(&p.values) {
+        writeln!(
+            so,
+            "  {:32} {:>14} {:10} {}",
+            info.name, v, info.unit, info.description
+        )?;
+    }
+    Ok(())
+}

@@ -1,0 +1,134 @@
+//! The nonlinear critical speed of a case by simulation, for each of its adapter friction pairs (and optionally the
+//! ramp-down procedure), with its report `critical_speed.json`.
+
+use super::{create_dir, write_json, write_text, StudyError};
+use crate::integrate::Options;
+use crate::scenario::{Scenario, StabilitySettings};
+use crate::stability::nonlinear::{self, NonlinearCritical, RampDown};
+use std::path::Path;
+
+/// One friction pair's result.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PairResult {
+    #[serde(flatten)]
+    pub critical: NonlinearCritical,
+    /// the ramp-down procedure's result, when asked for
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ramp_down: Option<RampDown>,
+}
+
+/// `critical_speed.json` of the nonlinear method: the first pair's result at the top level (as for a case with one
+/// pair), and with several pairs all of them and the reduction of the critical speed from the first to the last.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct NonlinearReport {
+    #[serde(flatten)]
+    pub first: PairResult,
+    pub case: String,
+    pub method: &'static str,
+    pub stability: StabilitySettings,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reduction_percent: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub variants: Option<Vec<PairResult>>,
+}
+
+impl NonlinearReport {
+    pub fn write(&self, dir: &Path) -> Result<(), StudyError> {
+        create_dir(dir)?;
+        write_json(&dir.join("critical_speed.json"), self)
+    }
+}
+
+/// The integrator options of a nonlinear study: the defaults at the scenario's relative tolerance.
+pub fn options(sc: &Scenario) -> Options {
+    Options::default().tighter(1e-3 / sc.rtol)
+}
+
+/// Refuses a scenario whose two stability windows do not fit in its distance.
+pub fn check_windows(sc: &Scenario) -> Result<(), StudyError> {
+    if 2.0 * sc.stability.window < sc.distance {
+        Ok(())
+    } else {
+        Err(StudyError::Argument {
+            name: "stability.window_m",
+            value: format!("{} m (case {})", sc.stability.window, sc.case),
+            expected: format!("two windows to fit in distance_m {} m", sc.distance),
+        })
+    }
+}
+
+/// The nonlinear critical speed of every adapter friction pair of `sc` over its `[stability]` grid; with `ramp`
+/// also the ramp-down from `v_max` to `v_min`, whose history goes to `out/ramp_mu_<static>_<kinetic>/`.
+pub fn critical_speed(
+    sc: &Scenario,
+    ramp: bool,
+    out: &Path,
+    progress: impl Fn(usize, (f64, f64)) -> indicatif::ProgressBar,
+) -> Result<NonlinearReport, StudyError> {
+    check_windows(sc)?;
+    if sc.adapter_pairs.is_empty() {
+        return Err(StudyError::Argument {
+            name: "friction.adapter",
+            value: "[]".into(),
+            expected: "at least one adapter friction pair".into(),
+        });
+    }
+    let opts = options(sc);
+    let table = crate::simulate::scenario_table(sc)?;
+    let st = sc.stability;
+    let n_grid = crate::stability::speed_grid(st.v_min, st.v_max, st.v_step).len();
+    let mut pairs = Vec::new();
+    for &pair in &sc.adapter_pairs {
+        let pb = progress(n_grid, pair);
+        let r = nonlinear::nonlinear_critical_speed(sc, pair, &table, &opts, Some(&pb));
+        pb.finish_and_clear();
+        log::info!(
+            "case {} {}/{}: nonlinear critical speed {} ({} simulations, {:.0} s wall)",
+            sc.case,
+            pair.0,
+            pair.1,
+            super::speed_or_none(r.critical_speed_m_s, st.v_max),
+            r.simulations,
+            r.wall_time_s
+        );
+        let ramp_down = if ramp {
+            let (rd, hist) = nonlinear::ramp_down(sc, pair, st.v_max, st.v_min, &table, &opts);
+            let dir = out.join(format!("ramp_mu_{}_{}", pair.0, pair.1));
+            create_dir(&dir)?;
+            write_text(&dir.join("history.csv"), &hist.to_csv())?;
+            log::info!(
+                "case {} {}/{}: ramp-down {} -> {} m/s: hunting dies at {}",
+                sc.case,
+                pair.0,
+                pair.1,
+                st.v_max,
+                st.v_min,
+                rd.critical_speed_m_s
+                    .map(|v| format!("{v:.2} m/s"))
+                    .unwrap_or_else(|| "(not found)".into())
+            );
+            Some(rd)
+        } else {
+            None
+        };
+        pairs.push(PairResult {
+            critical: r,
+            ramp_down,
+        });
+    }
+    let reduction_percent = match (
+        pairs.first().and_then(|p| p.critical.critical_speed_m_s),
+        pairs.last().and_then(|p| p.critical.critical_speed_m_s),
+    ) {
+        (Some(a), Some(b)) if pairs.len() > 1 => Some(100.0 * (a - b) / a),
+        _ => None,
+    };
+    Ok(NonlinearReport {
+        first: pairs[0].clone(),
+        case: sc.case.clone(),
+        method: "nonlinear",
+        stability: st,
+        reduction_percent,
+        variants: (pairs.len() > 1).then_some(pairs),
+    })
+}
