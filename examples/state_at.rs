@@ -21,7 +21,7 @@ fn main() {
         &Options::default(),
         |_, _, _| {},
     );
-    println!("{:?}", r.map(|s| s.steps).map_err(|e| e.0.to_string()));
+    println!("{:?}", r.map(|s| s.steps).map_err(|e| e.to_string()));
     for i in 0..N_DOF {
         println!("{:24} {:12.6e} {:12.6e}", state_name(i), x[i], x[N_DOF + i]);
     }

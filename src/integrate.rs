@@ -11,6 +11,11 @@
 //! than diffsol's BDF, keeps the Jacobian reuse explicit and cheap to reason about across the stick/slip switches;
 //! the measurements are in the README.
 //!
+//! The algorithm is generic over the [`Problem`] (F, an approximate Jacobian, F_t, per-component absolute
+//! tolerances and the solver of W): the wagon [`System`] is one, with [`ReducedLu`]; small problems with a known
+//! solution use the dense [`DenseLu`] (tests/integrate.rs measures the order). [`Ros2`] keeps the statistics of its
+//! last integration, also after a failure.
+//!
 //! Diagnostics: with the environment variable `THREEPIECE_TRACE` set (and `RUST_LOG=debug`), every step logs its
 //! time, size, error and the state component with the largest error.
 
@@ -33,6 +38,10 @@ pub struct Options {
     pub h_max: f64,
     pub jac_age_max: usize,
     pub max_steps: usize,
+    /// Fixed steps of (about) this size, without error control (for convergence tests): the step is
+    /// `(t1 - t0) / ceil((t1 - t0) / fixed_step)`, every step is accepted, and the integration ends at t1 exactly.
+    /// `None`: the adaptive steps from `h_init` within `[h_min, h_max]`.
+    pub fixed_step: Option<f64>,
 }
 
 impl Default for Options {
@@ -47,6 +56,7 @@ impl Default for Options {
             h_max: 5e-3,
             jac_age_max: 20,
             max_steps: 5_000_000,
+            fixed_step: None,
         }
     }
 }
@@ -140,7 +150,7 @@ impl Csr {
 /// system in (k_qd, k_z) after eliminating `k_q = r_q + gamma h k_qd`, and then the friction states: their block
 /// `R_zz = I - gamma h F` is block diagonal (2 x 2 or 3 x 3 per element, [`FRICTION_BLOCKS`], invertible in every
 /// mode of the laws), so the Schur complement `S = R_vv - R_vz R_zz^-1 R_zv` leaves a 66 x 66 factorisation.
-struct ReducedLu {
+pub struct ReducedLu {
     gh: f64,
     lu: nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
     a: Csr,
@@ -273,213 +283,397 @@ fn component_name(i: usize) -> &'static str {
     }
 }
 
-/// Integrates from t0 to t1, calling `observe(t, x, sys)` at t0 and every `dt_out` (states interpolated linearly
-/// inside a step; `sys.observed` is filled for that state). Returns the statistics; on failure the error and the
-/// statistics so far (everything observed until then has been handed out).
-pub fn integrate(
-    sys: &mut System,
+/// The factorisation of `W = I - gamma h J` and the solves with it, several per step.
+pub trait WSolver: Sized {
+    /// Factorises `W = I - gh J` (`gh` = gamma h).
+    fn factorise(jac: &DMatrix<f64>, gh: f64) -> Self;
+    /// Solves `W k = r`; a singular `W` leaves `k` all NaN (the step is then rejected).
+    fn solve(&mut self, r: &[f64], k: &mut [f64]);
+}
+
+/// A dense LU of the whole `W` (nalgebra), for any problem without a structure to exploit.
+pub struct DenseLu {
+    lu: nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
+    b: DVector<f64>,
+}
+
+impl WSolver for DenseLu {
+    fn factorise(jac: &DMatrix<f64>, gh: f64) -> DenseLu {
+        let n = jac.nrows();
+        let w = DMatrix::<f64>::identity(n, n) - jac * gh;
+        DenseLu {
+            lu: w.lu(),
+            b: DVector::zeros(n),
+        }
+    }
+
+    fn solve(&mut self, r: &[f64], k: &mut [f64]) {
+        self.b.copy_from_slice(r);
+        if self.lu.solve_mut(&mut self.b) {
+            k.copy_from_slice(self.b.as_slice());
+        } else {
+            k.iter_mut().for_each(|v| *v = f64::NAN);
+        }
+    }
+}
+
+impl WSolver for ReducedLu {
+    fn factorise(jac: &DMatrix<f64>, gh: f64) -> ReducedLu {
+        ReducedLu::new(jac, gh)
+    }
+
+    fn solve(&mut self, r: &[f64], k: &mut [f64]) {
+        ReducedLu::solve(self, r, k)
+    }
+}
+
+/// An initial value problem `x' = F(t, x)` for [`Ros2`].
+pub trait Problem {
+    /// The solver of `W = I - gamma h J`: [`DenseLu`] unless the problem has a structure to exploit.
+    type Lu: WSolver;
+
+    /// The number of state components.
+    fn dim(&self) -> usize;
+
+    /// `f = F(t, x)`.
+    fn rhs(&mut self, t: f64, x: &[f64], f: &mut [f64]) -> Result<(), IntegrationError>;
+
+    /// `f = F(t, x)` for a state that is handed to the observer next (a problem can record its outputs' quantities
+    /// here); by default [`Problem::rhs`].
+    fn rhs_for_output(&mut self, t: f64, x: &[f64], f: &mut [f64]) -> Result<(), IntegrationError> {
+        self.rhs(t, x, f)
+    }
+
+    /// An approximation `jac` of dF/dx at (t, x) (`jac` is `dim` x `dim`). Any matrix keeps ROS2's order (a
+    /// W-method); a better one allows larger steps in the stiff components.
+    fn jacobian(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        jac: &mut DMatrix<f64>,
+    ) -> Result<(), IntegrationError>;
+
+    /// `ft = dF/dt (t, x)` given `f0 = F(t, x)`, for a step of size `h`; returns the number of evaluations of F it
+    /// took. By default a forward difference over `max(1e-6, 1e-3 h)`.
+    fn time_derivative(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        f0: &[f64],
+        h: f64,
+        ft: &mut [f64],
+    ) -> Result<usize, IntegrationError> {
+        let dt_ft = 1e-6_f64.max(1e-3 * h);
+        self.rhs(t + dt_ft, x, ft)?;
+        for (d, f) in ft.iter_mut().zip(f0) {
+            *d = (*d - f) / dt_ft;
+        }
+        Ok(1)
+    }
+
+    /// The absolute tolerance of component `i`; by default `opts.atol_pos` for every component.
+    fn atol(&self, i: usize, opts: &Options) -> f64 {
+        let _ = i;
+        opts.atol_pos
+    }
+
+    /// The name of component `i` in error messages.
+    fn component_name(&self, i: usize) -> &'static str {
+        let _ = i;
+        "state component"
+    }
+}
+
+/// The wagon: positions, velocities and friction states with their own absolute tolerances, and the linear
+/// systems solved on 66 unknowns ([`ReducedLu`]). `rhs_for_output` fills `sys.observed`.
+impl Problem for System {
+    type Lu = ReducedLu;
+
+    fn dim(&self) -> usize {
+        N_X
+    }
+
+    fn rhs(&mut self, t: f64, x: &[f64], f: &mut [f64]) -> Result<(), IntegrationError> {
+        Ok(System::rhs(self, t, x, f, false)?)
+    }
+
+    fn rhs_for_output(&mut self, t: f64, x: &[f64], f: &mut [f64]) -> Result<(), IntegrationError> {
+        Ok(System::rhs(self, t, x, f, true)?)
+    }
+
+    fn jacobian(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        jac: &mut DMatrix<f64>,
+    ) -> Result<(), IntegrationError> {
+        Ok(System::jacobian(self, t, x, jac)?)
+    }
+
+    fn atol(&self, i: usize, opts: &Options) -> f64 {
+        if i < N_DOF {
+            opts.atol_pos
+        } else if i < 2 * N_DOF {
+            opts.atol_vel
+        } else {
+            opts.atol_z
+        }
+    }
+
+    fn component_name(&self, i: usize) -> &'static str {
+        component_name(i)
+    }
+}
+
+/// The ROS2 integrator with its options and the statistics of its last integration (kept on failure too).
+#[derive(Debug, Clone)]
+pub struct Ros2 {
+    opts: Options,
+    stats: Stats,
+}
+
+impl Ros2 {
+    pub fn new(opts: Options) -> Ros2 {
+        Ros2 {
+            opts,
+            stats: Stats::default(),
+        }
+    }
+
+    pub fn options(&self) -> &Options {
+        &self.opts
+    }
+
+    /// The statistics of the last [`Ros2::integrate`], after success or failure (up to the failure).
+    pub fn stats(&self) -> Stats {
+        self.stats
+    }
+
+    /// Integrates from t0 to t1, calling `observe(t, x, p)` at t0 and every `dt_out` (states interpolated linearly
+    /// inside a step, after [`Problem::rhs_for_output`] for that state). Returns the statistics (also in
+    /// [`Ros2::stats`], which holds those until the failure when it fails; everything observed until then has been
+    /// handed out). The adaptive mode may end a little beyond t1 (see [`Options::fixed_step`]).
+    pub fn integrate<P: Problem>(
+        &mut self,
+        p: &mut P,
+        x: &mut [f64],
+        t0: f64,
+        t1: f64,
+        dt_out: f64,
+        observe: impl FnMut(f64, &[f64], &P),
+    ) -> Result<Stats, IntegrationError> {
+        let start = Instant::now();
+        self.stats = Stats::default();
+        let r = self.run(p, x, t0, t1, dt_out, observe);
+        self.stats.wall_time_s = start.elapsed().as_secs_f64();
+        r.map(|()| self.stats)
+    }
+
+    fn run<P: Problem>(
+        &mut self,
+        p: &mut P,
+        x: &mut [f64],
+        t0: f64,
+        t1: f64,
+        dt_out: f64,
+        mut observe: impl FnMut(f64, &[f64], &P),
+    ) -> Result<(), IntegrationError> {
+        let opts = self.opts;
+        let st = &mut self.stats;
+        let gamma = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
+        let n = p.dim();
+        assert_eq!(
+            x.len(),
+            n,
+            "state of {} components for a problem of {n}",
+            x.len()
+        );
+        // the fixed step: (t1 - t0) / (number of steps), no error control
+        let fixed = opts.fixed_step.map(|hf| {
+            let steps = ((t1 - t0) / hf - 1e-9).ceil().max(1.0);
+            (t1 - t0) / steps
+        });
+        let mut jac = DMatrix::<f64>::zeros(n, n);
+        let mut lu: Option<P::Lu> = None;
+        let (mut h_fact, mut jac_age) = (0.0, usize::MAX);
+        let mut f0 = vec![0.0; n];
+        let mut f1 = vec![0.0; n];
+        let mut y1 = vec![0.0; n];
+        let mut ynew = vec![0.0; n];
+        let mut tmp = vec![0.0; n];
+        let mut k1 = vec![0.0; n];
+        let mut ft = vec![0.0; n];
+        let mut k2 = vec![0.0; n];
+        let scale: Vec<f64> = (0..n).map(|i| p.atol(i, &opts)).collect();
+        let mut t = t0;
+        let mut h = fixed.unwrap_or(opts.h_init);
+        let mut next_out = t0;
+        // the first output
+        p.rhs_for_output(t, x, &mut f0)?;
+        st.rhs_evals += 1;
+        observe(t, x, p);
+        next_out += dt_out;
+        let mut fresh_f0 = true;
+        let mut consecutive_rejects = 0usize;
+        while t < t1 - 1e-12 {
+            if st.steps + st.rejected >= opts.max_steps {
+                return Err(IntegrationError::TooManySteps { t, steps: st.steps });
+            }
+            h = match fixed {
+                Some(hf) => hf.min(t1 - t),
+                None => h.min(opts.h_max).min(t1 - t),
+            };
+            if !fresh_f0 {
+                p.rhs(t, x, &mut f0)?;
+                st.rhs_evals += 1;
+            }
+            if jac_age >= opts.jac_age_max {
+                p.jacobian(t, x, &mut jac)?;
+                st.jac_evals += 1;
+                jac_age = 0;
+                lu = None;
+            }
+            let refactorise = match fixed {
+                // the fixed step is the factorised one (only the last step may differ, by rounding)
+                Some(_) => h != h_fact,
+                None => (h / h_fact - 1.0).abs() > 0.2,
+            };
+            if lu.is_none() || refactorise {
+                lu = Some(P::Lu::factorise(&jac, gamma * h));
+                h_fact = h;
+                st.factorisations += 1;
+            }
+            let hf = h_fact; // the step uses the factorised h
+            let lu_ref = lu.as_mut().unwrap();
+            // the time derivative of F (for the wagon: track geometry and irregularities move under it), the
+            // non-autonomous terms of ROS2
+            st.rhs_evals += p.time_derivative(t, x, &f0, hf, &mut ft)?;
+            for i in 0..n {
+                tmp[i] = f0[i] + gamma * hf * ft[i];
+            }
+            lu_ref.solve(&tmp, &mut k1);
+            for i in 0..n {
+                y1[i] = x[i] + hf * k1[i];
+            }
+            let r = p.rhs(t + hf, &y1, &mut f1);
+            st.rhs_evals += 1;
+            let mut err = f64::INFINITY;
+            let mut worst = 0usize;
+            let mut ok_eval = r.is_ok();
+            if ok_eval {
+                for i in 0..n {
+                    tmp[i] = f1[i] - 2.0 * k1[i] - gamma * hf * ft[i];
+                }
+                lu_ref.solve(&tmp, &mut k2);
+                // the embedded estimate h/2 (k1 + k2), filtered through W^-1 (Shampine 1982): stiff components that
+                // the L-stable method damps anyway do not cut the step
+                for i in 0..n {
+                    tmp[i] = 0.5 * hf * (k1[i] + k2[i]);
+                }
+                lu_ref.solve(&tmp, &mut f1);
+                let mut s2 = 0.0;
+                let mut wmax = 0.0;
+                for i in 0..n {
+                    ynew[i] = x[i] + 1.5 * hf * k1[i] + 0.5 * hf * k2[i];
+                    let e = f1[i];
+                    let sc = scale[i] + opts.rtol * x[i].abs().max(ynew[i].abs());
+                    let ratio = e / sc;
+                    s2 += ratio * ratio;
+                    if ratio.abs() > wmax {
+                        wmax = ratio.abs();
+                        worst = i;
+                    }
+                }
+                err = (s2 / n as f64).sqrt();
+                if !err.is_finite() {
+                    ok_eval = false;
+                }
+            }
+            if std::env::var_os("THREEPIECE_TRACE").is_some() {
+                log::debug!(
+                    "t {t:.5} h {hf:.3e} err {err:.3e} worst {} {}",
+                    worst,
+                    p.component_name(worst)
+                );
+            }
+            // a fixed step is accepted whenever F could be evaluated (a state that is not finite fails below)
+            let accept = match fixed {
+                Some(_) => r.is_ok(),
+                None => ok_eval && err <= 1.0,
+            };
+            if accept {
+                // accepted: outputs inside the step
+                while next_out <= t + hf + 1e-12 && next_out <= t1 + 1e-12 {
+                    let a = (next_out - t) / hf;
+                    let xo: Vec<f64> = (0..n).map(|i| x[i] + a * (ynew[i] - x[i])).collect();
+                    if p.rhs_for_output(next_out, &xo, &mut tmp).is_ok() {
+                        observe(next_out, &xo, p);
+                    }
+                    next_out += dt_out;
+                }
+                x.copy_from_slice(&ynew);
+                t += hf;
+                st.steps += 1;
+                consecutive_rejects = 0;
+                jac_age = jac_age.saturating_add(1);
+                fresh_f0 = false;
+                if let Some((i, v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                    return Err(IntegrationError::NotFinite {
+                        t,
+                        component: p.component_name(i),
+                        value: *v,
+                    });
+                }
+                let fac = (0.8 * err.max(1e-10).powf(-0.5)).clamp(0.2, 2.0);
+                // keep the factorised step unless it should grow by half or shrink: a new h costs a factorisation
+                h = if (1.0..1.5).contains(&fac) {
+                    hf
+                } else {
+                    hf * fac
+                };
+            } else {
+                st.rejected += 1;
+                fresh_f0 = true; // f0 still holds F(t, x)
+                                 // a second rejection in a row renews the Jacobian before the step is retried smaller; a single one
+                                 // only shrinks the step (new factorisation of W, same J)
+                consecutive_rejects += 1;
+                if consecutive_rejects >= 2 {
+                    jac_age = usize::MAX;
+                }
+                let fac = if err.is_finite() {
+                    (0.9 * err.powf(-0.5)).clamp(0.1, 0.5)
+                } else {
+                    0.25
+                };
+                h = hf * fac;
+                if h < opts.h_min || fixed.is_some() {
+                    let value = if ok_eval { err } else { f64::NAN };
+                    r?;
+                    return Err(IntegrationError::StepSizeTooSmall {
+                        t,
+                        h,
+                        worst: p.component_name(worst),
+                        value,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Integrates `p` from t0 to t1 with [`Ros2`] (see [`Ros2::integrate`]); the statistics are lost on failure (use
+/// [`Ros2`] to keep them).
+pub fn integrate<P: Problem>(
+    p: &mut P,
     x: &mut [f64],
     t0: f64,
     t1: f64,
     dt_out: f64,
     opts: &Options,
-    mut observe: impl FnMut(f64, &[f64], &System),
-) -> Result<Stats, (IntegrationError, Stats)> {
-    let start = Instant::now();
-    let mut st = Stats::default();
-    let gamma = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
-    let n = N_X;
-    let mut jac = DMatrix::<f64>::zeros(n, n);
-    let mut lu: Option<ReducedLu> = None;
-    let (mut h_fact, mut jac_age) = (0.0, usize::MAX);
-    let mut f0 = vec![0.0; n];
-    let mut f1 = vec![0.0; n];
-    let mut y1 = vec![0.0; n];
-    let mut ynew = vec![0.0; n];
-    let mut tmp = vec![0.0; n];
-    let mut k1 = vec![0.0; n];
-    let mut ft = vec![0.0; n];
-    let mut k2 = vec![0.0; n];
-    let scale: Vec<f64> = (0..n)
-        .map(|i| {
-            if i < N_DOF {
-                opts.atol_pos
-            } else if i < 2 * N_DOF {
-                opts.atol_vel
-            } else {
-                opts.atol_z
-            }
-        })
-        .collect();
-    let mut t = t0;
-    let mut h = opts.h_init;
-    let mut next_out = t0;
-    let fail = |e: IntegrationError, st: Stats, start: Instant| {
-        let mut st = st;
-        st.wall_time_s = start.elapsed().as_secs_f64();
-        (e, st)
-    };
-    // the first output
-    sys.rhs(t, x, &mut f0, true)
-        .map_err(|e| fail(e.into(), st, start))?;
-    st.rhs_evals += 1;
-    observe(t, x, sys);
-    next_out += dt_out;
-    let mut fresh_f0 = true;
-    let mut consecutive_rejects = 0usize;
-    while t < t1 - 1e-12 {
-        if st.steps + st.rejected >= opts.max_steps {
-            return Err(fail(
-                IntegrationError::TooManySteps { t, steps: st.steps },
-                st,
-                start,
-            ));
-        }
-        h = h.min(opts.h_max).min(t1 - t);
-        if !fresh_f0 {
-            sys.rhs(t, x, &mut f0, false)
-                .map_err(|e| fail(e.into(), st, start))?;
-            st.rhs_evals += 1;
-        }
-        if jac_age >= opts.jac_age_max {
-            sys.jacobian(t, x, &mut jac)
-                .map_err(|e| fail(e.into(), st, start))?;
-            st.jac_evals += 1;
-            jac_age = 0;
-            lu = None;
-        }
-        if lu.is_none() || (h / h_fact - 1.0).abs() > 0.2 {
-            lu = Some(ReducedLu::new(&jac, gamma * h));
-            h_fact = h;
-            st.factorisations += 1;
-        }
-        let hf = h_fact; // the step uses the factorised h
-        let lu_ref = lu.as_mut().unwrap();
-        // the time derivative of F (track geometry and irregularities move under the wagon), by a forward
-        // difference: the non-autonomous terms of ROS2
-        let dt_ft = 1e-6_f64.max(1e-3 * hf);
-        if let Err(e) = sys.rhs(t + dt_ft, x, &mut ft, false) {
-            return Err(fail(e.into(), st, start));
-        }
-        st.rhs_evals += 1;
-        for i in 0..n {
-            ft[i] = (ft[i] - f0[i]) / dt_ft;
-            tmp[i] = f0[i] + gamma * hf * ft[i];
-        }
-        lu_ref.solve(&tmp, &mut k1);
-        for i in 0..n {
-            y1[i] = x[i] + hf * k1[i];
-        }
-        let r = sys.rhs(t + hf, &y1, &mut f1, false);
-        st.rhs_evals += 1;
-        let mut err = f64::INFINITY;
-        let mut worst = 0usize;
-        let mut ok_eval = r.is_ok();
-        if ok_eval {
-            for i in 0..n {
-                tmp[i] = f1[i] - 2.0 * k1[i] - gamma * hf * ft[i];
-            }
-            lu_ref.solve(&tmp, &mut k2);
-            // the embedded estimate h/2 (k1 + k2), filtered through W^-1 (Shampine 1982): stiff components that
-            // the L-stable method damps anyway do not cut the step
-            for i in 0..n {
-                tmp[i] = 0.5 * hf * (k1[i] + k2[i]);
-            }
-            lu_ref.solve(&tmp, &mut f1);
-            let mut s2 = 0.0;
-            let mut wmax = 0.0;
-            for i in 0..n {
-                ynew[i] = x[i] + 1.5 * hf * k1[i] + 0.5 * hf * k2[i];
-                let e = f1[i];
-                let sc = scale[i] + opts.rtol * x[i].abs().max(ynew[i].abs());
-                let ratio = e / sc;
-                s2 += ratio * ratio;
-                if ratio.abs() > wmax {
-                    wmax = ratio.abs();
-                    worst = i;
-                }
-            }
-            err = (s2 / n as f64).sqrt();
-            if !err.is_finite() {
-                ok_eval = false;
-            }
-        }
-        if std::env::var_os("THREEPIECE_TRACE").is_some() {
-            log::debug!(
-                "t {t:.5} h {hf:.3e} err {err:.3e} worst {} {}",
-                worst,
-                component_name(worst)
-            );
-        }
-        if ok_eval && err <= 1.0 {
-            // accepted: outputs inside the step
-            while next_out <= t + hf + 1e-12 && next_out <= t1 + 1e-12 {
-                let a = (next_out - t) / hf;
-                let xo: Vec<f64> = (0..n).map(|i| x[i] + a * (ynew[i] - x[i])).collect();
-                if sys.rhs(next_out, &xo, &mut tmp, true).is_ok() {
-                    observe(next_out, &xo, sys);
-                }
-                next_out += dt_out;
-            }
-            x.copy_from_slice(&ynew);
-            t += hf;
-            st.steps += 1;
-            consecutive_rejects = 0;
-            jac_age = jac_age.saturating_add(1);
-            fresh_f0 = false;
-            if let Some((i, v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                return Err(fail(
-                    IntegrationError::NotFinite {
-                        t,
-                        component: component_name(i),
-                        value: *v,
-                    },
-                    st,
-                    start,
-                ));
-            }
-            let fac = (0.8 * err.max(1e-10).powf(-0.5)).clamp(0.2, 2.0);
-            // keep the factorised step unless it should grow by half or shrink: a new h costs a factorisation
-            h = if (1.0..1.5).contains(&fac) {
-                hf
-            } else {
-                hf * fac
-            };
-        } else {
-            st.rejected += 1;
-            fresh_f0 = true; // f0 still holds F(t, x)
-                             // a second rejection in a row renews the Jacobian before the step is retried smaller; a single one
-                             // only shrinks the step (new factorisation of W, same J)
-            consecutive_rejects += 1;
-            if consecutive_rejects >= 2 {
-                jac_age = usize::MAX;
-            }
-            let fac = if err.is_finite() {
-                (0.9 * err.powf(-0.5)).clamp(0.1, 0.5)
-            } else {
-                0.25
-            };
-            h = hf * fac;
-            if h < opts.h_min {
-                let value = if ok_eval { err } else { f64::NAN };
-                if let Err(e) = r {
-                    return Err(fail(e.into(), st, start));
-                }
-                return Err(fail(
-                    IntegrationError::StepSizeTooSmall {
-                        t,
-                        h,
-                        worst: component_name(worst),
-                        value,
-                    },
-                    st,
-                    start,
-                ));
-            }
-        }
-    }
-    st.wall_time_s = start.elapsed().as_secs_f64();
-    Ok(st)
+    observe: impl FnMut(f64, &[f64], &P),
+) -> Result<Stats, IntegrationError> {
+    Ros2::new(*opts).integrate(p, x, t0, t1, dt_out, observe)
 }
 
 #[cfg(test)]

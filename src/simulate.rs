@@ -4,7 +4,7 @@ use crate::contact::creep::CreepLaw;
 use crate::contact::table::{self, ContactTable, TableOptions};
 use crate::contact::{default_rail, default_wheel};
 use crate::friction::{FrictionLaw, Mode};
-use crate::integrate::{self, IntegrationError, Options, Stats};
+use crate::integrate::{IntegrationError, Options, Ros2, Stats};
 use crate::layout::ElementLayout;
 use crate::output::{line_plot_svg, write_atomic, Series};
 use crate::scenario::Scenario;
@@ -320,7 +320,8 @@ pub fn run_variant_at(
         );
     }
     let dt_out = sc.output_interval / speed;
-    let res = integrate::integrate(&mut sys, &mut x, 0.0, duration, dt_out, opts, |t, x, s| {
+    let mut ros2 = Ros2::new(*opts);
+    let res = ros2.integrate(&mut sys, &mut x, 0.0, duration, dt_out, |t, x, s| {
         let o = &s.observed;
         let mut row = Vec::with_capacity(hist.header.len());
         row.push(t);
@@ -376,14 +377,11 @@ pub fn run_variant_at(
             p.set_position(s.distance(t).max(0.0) as u64);
         }
     });
-    let stats = match &res {
-        Ok(st) => *st,
-        Err((_, st)) => *st,
-    };
-    fill_summary(&mut summary, &stats, &hist, &names, &wedges, &sys);
+    // the statistics until the failure too
+    fill_summary(&mut summary, &ros2.stats(), &hist, &names, &wedges, &sys);
     match res {
         Ok(_) => Ok((hist, summary)),
-        Err((e, _)) => {
+        Err(e) => {
             summary.error = Some(e.to_string());
             Err((hist, summary, e.into()))
         }

@@ -323,7 +323,6 @@ fn system_jacobian_equals_finite_differences_of_the_right_hand_side() {
         &Options::default(),
         |_, _, _| {},
     )
-    .map_err(|e| e.0)
     .unwrap();
     let mut j = nalgebra::DMatrix::zeros(N_X, N_X);
     sys.jacobian(t1, &x, &mut j).unwrap();

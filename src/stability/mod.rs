@@ -672,7 +672,7 @@ impl WagonLinear {
                 }
             },
         )
-        .map_err(|(e, _)| StabilityError::Invalid(format!("curving run: {e}")))?;
+        .map_err(|e| StabilityError::Invalid(format!("curving run: {e}")))?;
         let mut x0: Vec<f64> = acc.iter().map(|a| a / n.max(1) as f64).collect();
         // the track inputs of the curve body at t = 0 for every later evaluation
         sys.cfg.start = sys.distance(dist / speed);
