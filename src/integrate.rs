@@ -430,6 +430,8 @@ impl Problem for System {
 pub struct Ros2 {
     opts: Options,
     stats: Stats,
+    /// the time of the state after the last integration
+    t: f64,
 }
 
 impl Ros2 {
@@ -437,6 +439,7 @@ impl Ros2 {
         Ros2 {
             opts,
             stats: Stats::default(),
+            t: 0.0,
         }
     }
 
@@ -449,10 +452,17 @@ impl Ros2 {
         self.stats
     }
 
+    /// The time of the state `x` after the last [`Ros2::integrate`]: t1 with fixed steps; in the adaptive mode t1
+    /// or a little beyond (the last step keeps the factorised h when `t1 - t` is within 20 % of it), and on
+    /// failure the time of the last accepted step.
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
     /// Integrates from t0 to t1, calling `observe(t, x, p)` at t0 and every `dt_out` (states interpolated linearly
     /// inside a step, after [`Problem::rhs_for_output`] for that state). Returns the statistics (also in
     /// [`Ros2::stats`], which holds those until the failure when it fails; everything observed until then has been
-    /// handed out). The adaptive mode may end a little beyond t1 (see [`Options::fixed_step`]).
+    /// handed out). The adaptive mode may end a little beyond t1 (see [`Ros2::time`]).
     pub fn integrate<P: Problem>(
         &mut self,
         p: &mut P,
@@ -464,6 +474,7 @@ impl Ros2 {
     ) -> Result<Stats, IntegrationError> {
         let start = Instant::now();
         self.stats = Stats::default();
+        self.t = t0;
         let r = self.run(p, x, t0, t1, dt_out, observe);
         self.stats.wall_time_s = start.elapsed().as_secs_f64();
         r.map(|()| self.stats)
@@ -479,7 +490,7 @@ impl Ros2 {
         mut observe: impl FnMut(f64, &[f64], &P),
     ) -> Result<(), IntegrationError> {
         let opts = self.opts;
-        let st = &mut self.stats;
+        let (st, t_state) = (&mut self.stats, &mut self.t);
         let gamma = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
         let n = p.dim();
         assert_eq!(
@@ -488,10 +499,10 @@ impl Ros2 {
             "state of {} components for a problem of {n}",
             x.len()
         );
-        // the fixed step: (t1 - t0) / (number of steps), no error control
+        // the fixed step (t1 - t0) / (number of steps) and that number, no error control
         let fixed = opts.fixed_step.map(|hf| {
             let steps = ((t1 - t0) / hf - 1e-9).ceil().max(1.0);
-            (t1 - t0) / steps
+            ((t1 - t0) / steps, steps as usize)
         });
         let mut jac = DMatrix::<f64>::zeros(n, n);
         let mut lu: Option<P::Lu> = None;
@@ -506,7 +517,7 @@ impl Ros2 {
         let mut k2 = vec![0.0; n];
         let scale: Vec<f64> = (0..n).map(|i| p.atol(i, &opts)).collect();
         let mut t = t0;
-        let mut h = fixed.unwrap_or(opts.h_init);
+        let mut h = fixed.map_or(opts.h_init, |(hf, _)| hf);
         let mut next_out = t0;
         // the first output
         p.rhs_for_output(t, x, &mut f0)?;
@@ -520,7 +531,7 @@ impl Ros2 {
                 return Err(IntegrationError::TooManySteps { t, steps: st.steps });
             }
             h = match fixed {
-                Some(hf) => hf.min(t1 - t),
+                Some((hf, _)) => hf,
                 None => h.min(opts.h_max).min(t1 - t),
             };
             if !fresh_f0 {
@@ -534,7 +545,6 @@ impl Ros2 {
                 lu = None;
             }
             let refactorise = match fixed {
-                // the fixed step is the factorised one (only the last step may differ, by rounding)
                 Some(_) => h != h_fact,
                 None => (h / h_fact - 1.0).abs() > 0.2,
             };
@@ -614,6 +624,15 @@ impl Ros2 {
                 x.copy_from_slice(&ynew);
                 t += hf;
                 st.steps += 1;
+                if let Some((hf, steps)) = fixed {
+                    // on the grid t0 + k h, without the rounding of the sum, and at t1 exactly at the end
+                    t = if st.steps >= steps {
+                        t1
+                    } else {
+                        t0 + st.steps as f64 * hf
+                    };
+                }
+                *t_state = t;
                 consecutive_rejects = 0;
                 jac_age = jac_age.saturating_add(1);
                 fresh_f0 = false;

@@ -1,0 +1,450 @@
+//! ROS2 (src/integrate.rs) on problems with a known solution: the observed order of convergence with fixed steps,
+//! also with a wrong or stale Jacobian (ROS2 is a W-method), on a stiff non-autonomous problem (the F_t terms), and
+//! the global error of the adaptive mode against its tolerance.
+
+use nalgebra::DMatrix;
+use threepiece::integrate::{DenseLu, IntegrationError, Options, Problem, Ros2};
+use threepiece::system::SystemError;
+
+/// Which matrix a problem hands out as its Jacobian.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Jac {
+    Exact,
+    /// the exact one with its off-diagonal entries zeroed
+    Diagonal,
+    /// the exact one times this factor
+    Scaled(f64),
+}
+
+/// x'' + 2 zeta omega x' + omega^2 x = 0 as (x, v), from x(0) = 1, v(0) = 0.
+struct Oscillator {
+    zeta: f64,
+    omega: f64,
+    jac: Jac,
+}
+
+impl Oscillator {
+    fn exact(&self, t: f64) -> [f64; 2] {
+        let (z, w) = (self.zeta, self.omega);
+        let wd = w * (1.0 - z * z).sqrt();
+        let (a, b) = (1.0, z * w / wd);
+        let e = (-z * w * t).exp();
+        let (c, s) = ((wd * t).cos(), (wd * t).sin());
+        [
+            e * (a * c + b * s),
+            e * ((-z * w * a + wd * b) * c + (-z * w * b - wd * a) * s),
+        ]
+    }
+}
+
+impl Problem for Oscillator {
+    type Lu = DenseLu;
+
+    fn dim(&self) -> usize {
+        2
+    }
+
+    fn rhs(&mut self, _t: f64, x: &[f64], f: &mut [f64]) -> Result<(), IntegrationError> {
+        f[0] = x[1];
+        f[1] = -2.0 * self.zeta * self.omega * x[1] - self.omega * self.omega * x[0];
+        Ok(())
+    }
+
+    fn jacobian(
+        &mut self,
+        _t: f64,
+        _x: &[f64],
+        jac: &mut DMatrix<f64>,
+    ) -> Result<(), IntegrationError> {
+        let w = self.omega;
+        let exact = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -w * w, -2.0 * self.zeta * w]);
+        jac.copy_from(&wrong(exact, self.jac));
+        Ok(())
+    }
+}
+
+fn wrong(exact: DMatrix<f64>, kind: Jac) -> DMatrix<f64> {
+    match kind {
+        Jac::Exact => exact,
+        Jac::Diagonal => DMatrix::from_diagonal(&exact.diagonal()),
+        Jac::Scaled(s) => exact * s,
+    }
+}
+
+/// y' = r y (1 - y) from y(0) = y0: y = 1 / (1 + (1/y0 - 1) e^(-r t)).
+struct Logistic {
+    r: f64,
+    y0: f64,
+    jac: Jac,
+}
+
+impl Logistic {
+    fn exact(&self, t: f64) -> f64 {
+        1.0 / (1.0 + (1.0 / self.y0 - 1.0) * (-self.r * t).exp())
+    }
+}
+
+impl Problem for Logistic {
+    type Lu = DenseLu;
+
+    fn dim(&self) -> usize {
+        1
+    }
+
+    fn rhs(&mut self, _t: f64, x: &[f64], f: &mut [f64]) -> Result<(), IntegrationError> {
+        f[0] = self.r * x[0] * (1.0 - x[0]);
+        Ok(())
+    }
+
+    fn jacobian(
+        &mut self,
+        _t: f64,
+        x: &[f64],
+        jac: &mut DMatrix<f64>,
+    ) -> Result<(), IntegrationError> {
+        let exact = DMatrix::from_element(1, 1, self.r * (1.0 - 2.0 * x[0]));
+        jac.copy_from(&wrong(exact, self.jac));
+        Ok(())
+    }
+}
+
+/// How a problem hands out F_t.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Ft {
+    /// the trait's default forward difference
+    Difference,
+    Exact,
+    /// zero (wrong for this non-autonomous problem)
+    Zero,
+}
+
+/// Prothero-Robinson: y' = -lambda (y - g(t)) + g'(t), g = sin t + 2 (y = g from y(0) = g(0)); stiff for
+/// lambda h >> 1, and non-autonomous.
+struct ProtheroRobinson {
+    lambda: f64,
+    ft: Ft,
+}
+
+fn g(t: f64) -> [f64; 3] {
+    [t.sin() + 2.0, t.cos(), -t.sin()]
+}
+
+impl Problem for ProtheroRobinson {
+    type Lu = DenseLu;
+
+    fn dim(&self) -> usize {
+        1
+    }
+
+    fn rhs(&mut self, t: f64, x: &[f64], f: &mut [f64]) -> Result<(), IntegrationError> {
+        let [g0, g1, _] = g(t);
+        f[0] = -self.lambda * (x[0] - g0) + g1;
+        Ok(())
+    }
+
+    fn jacobian(
+        &mut self,
+        _t: f64,
+        _x: &[f64],
+        jac: &mut DMatrix<f64>,
+    ) -> Result<(), IntegrationError> {
+        jac[(0, 0)] = -self.lambda;
+        Ok(())
+    }
+
+    fn time_derivative(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        f0: &[f64],
+        h: f64,
+        ft: &mut [f64],
+    ) -> Result<usize, IntegrationError> {
+        let [_, g1, g2] = g(t);
+        match self.ft {
+            Ft::Exact => ft[0] = self.lambda * g1 + g2,
+            Ft::Zero => ft[0] = 0.0,
+            Ft::Difference => {
+                // the trait's default
+                let dt = 1e-6_f64.max(1e-3 * h);
+                self.rhs(t + dt, x, ft)?;
+                ft[0] = (ft[0] - f0[0]) / dt;
+                return Ok(1);
+            }
+        }
+        Ok(0)
+    }
+}
+
+/// Fixed steps of `h` from t = 0 to `t1`; the final state.
+fn fixed<P: Problem>(p: &mut P, x0: &[f64], t1: f64, h: f64, jac_age_max: usize) -> Vec<f64> {
+    let opts = Options {
+        fixed_step: Some(h),
+        jac_age_max,
+        ..Options::default()
+    };
+    let mut ros2 = Ros2::new(opts);
+    let mut x = x0.to_vec();
+    let st = ros2
+        .integrate(p, &mut x, 0.0, t1, t1, |_, _, _| {})
+        .unwrap();
+    let n = (t1 / h).round() as usize;
+    assert_eq!(st.steps, n, "fixed steps");
+    assert_eq!(st.rejected, 0);
+    assert_eq!(ros2.time(), t1);
+    x
+}
+
+/// The max-norm errors at t1 for the steps t1 / n, n = n0, 2 n0, 4 n0, ..., and the observed orders
+/// log2(err(h) / err(h/2)).
+fn orders(
+    n0: usize,
+    halvings: usize,
+    mut err: impl FnMut(f64) -> f64,
+    t1: f64,
+) -> (Vec<f64>, Vec<f64>) {
+    let errs: Vec<f64> = (0..=halvings).map(|k| err(t1 / (n0 << k) as f64)).collect();
+    let ord = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    (errs, ord)
+}
+
+fn fmt(v: &[f64], how: &str) -> String {
+    let s: Vec<String> = v
+        .iter()
+        .map(|x| {
+            if how == "e" {
+                format!("{x:.3e}")
+            } else {
+                format!("{x:.3}")
+            }
+        })
+        .collect();
+    s.join(" ")
+}
+
+fn assert_order(what: &str, errs: &[f64], ord: &[f64], expected: f64, tol: f64) {
+    eprintln!(
+        "{what}: errors {}, orders {}",
+        fmt(errs, "e"),
+        fmt(ord, "f")
+    );
+    for (k, o) in ord.iter().enumerate() {
+        assert!(
+            (o - expected).abs() <= tol,
+            "{what}: observed order {o:.3} between steps {k} and {} is not {expected} +- {tol} (errors {})",
+            k + 1,
+            fmt(errs, "e")
+        );
+    }
+}
+
+fn oscillator_errors(jac: Jac, jac_age_max: usize) -> (Vec<f64>, Vec<f64>) {
+    let t1 = 2.0;
+    orders(
+        320,
+        4,
+        |h| {
+            let mut p = Oscillator {
+                zeta: 0.2,
+                omega: 2.0 * std::f64::consts::PI,
+                jac,
+            };
+            let x = fixed(&mut p, &[1.0, 0.0], t1, h, jac_age_max);
+            let e = p.exact(t1);
+            (x[0] - e[0]).abs().max((x[1] - e[1]).abs())
+        },
+        t1,
+    )
+}
+
+fn logistic_errors(n0: usize, jac: Jac, jac_age_max: usize) -> (Vec<f64>, Vec<f64>) {
+    let t1 = 3.0;
+    orders(
+        n0,
+        4,
+        |h| {
+            let mut p = Logistic {
+                r: 3.0,
+                y0: 0.1,
+                jac,
+            };
+            let x = fixed(&mut p, &[0.1], t1, h, jac_age_max);
+            (x[0] - p.exact(t1)).abs()
+        },
+        t1,
+    )
+}
+
+fn prothero_robinson_errors(lambda: f64, ft: Ft) -> (Vec<f64>, Vec<f64>) {
+    let t1 = 2.0;
+    orders(
+        20,
+        5,
+        |h| {
+            let mut p = ProtheroRobinson { lambda, ft };
+            let x = fixed(&mut p, &[g(0.0)[0]], t1, h, 1);
+            (x[0] - g(t1)[0]).abs()
+        },
+        t1,
+    )
+}
+
+#[test]
+fn second_order_on_a_damped_oscillator() {
+    let (errs, ord) = oscillator_errors(Jac::Exact, 1);
+    assert_order("oscillator, exact J", &errs, &ord, 2.0, 0.2);
+    // and converging to the closed form, not to something else
+    assert!(errs[errs.len() - 1] < 1e-4, "{}", fmt(&errs, "e"));
+}
+
+#[test]
+fn second_order_on_the_logistic_equation() {
+    let (errs, ord) = logistic_errors(60, Jac::Exact, 1);
+    assert_order("logistic, exact J every step", &errs, &ord, 2.0, 0.2);
+    assert!(errs[errs.len() - 1] < 1e-5, "{}", fmt(&errs, "e"));
+}
+
+/// ROS2 is a W-method: its order does not depend on the matrix in W, so a wrong or stale Jacobian only changes
+/// the error constant.
+#[test]
+fn second_order_with_a_wrong_or_stale_jacobian() {
+    let (errs, ord) = oscillator_errors(Jac::Diagonal, 1);
+    assert_order("oscillator, diagonal of J", &errs, &ord, 2.0, 0.2);
+    let (errs, ord) = oscillator_errors(Jac::Scaled(0.3), 1);
+    assert_order("oscillator, 0.3 J", &errs, &ord, 2.0, 0.2);
+    // the Jacobian of t = 0 for the whole run (never renewed)
+    let (errs, ord) = logistic_errors(240, Jac::Exact, usize::MAX);
+    assert_order("logistic, J(0) throughout", &errs, &ord, 2.0, 0.2);
+    let (errs, ord) = logistic_errors(240, Jac::Scaled(-1.0), 1);
+    assert_order("logistic, -J", &errs, &ord, 2.0, 0.2);
+}
+
+/// Non-stiff and stiff (lambda h from 2e-3 to 2e4) Prothero-Robinson: second order with the exact F_t and with
+/// the default forward difference; without F_t the method is only first order (what the F_t terms are for, and a
+/// check that the measurement can tell the orders apart).
+#[test]
+fn prothero_robinson_needs_the_time_derivative() {
+    for lambda in [0.01, 1e5] {
+        for ft in [Ft::Exact, Ft::Difference] {
+            let (errs, ord) = prothero_robinson_errors(lambda, ft);
+            assert_order(
+                &format!("Prothero-Robinson lambda {lambda:e}, F_t {ft:?}"),
+                &errs,
+                &ord,
+                2.0,
+                0.2,
+            );
+        }
+    }
+    // non-stiff, F_t does not matter for the order (a W-method: t as a state whose column of J is left out)
+    let (errs, ord) = prothero_robinson_errors(0.01, Ft::Zero);
+    assert_order(
+        "Prothero-Robinson lambda 1e-2, no F_t",
+        &errs,
+        &ord,
+        2.0,
+        0.2,
+    );
+    // stiff, first order without it
+    let (errs, ord) = prothero_robinson_errors(1e5, Ft::Zero);
+    assert_order(
+        "Prothero-Robinson lambda 1e5, no F_t",
+        &errs,
+        &ord,
+        1.0,
+        0.2,
+    );
+}
+
+/// The adaptive mode: the global error at the end of the logistic growth is within a small factor of rtol, and
+/// falls with it.
+#[test]
+fn adaptive_mode_meets_its_tolerance() {
+    let mut prev = f64::INFINITY;
+    for rtol in [1e-3, 1e-4, 1e-5, 1e-6] {
+        let mut p = Logistic {
+            r: 3.0,
+            y0: 0.1,
+            jac: Jac::Exact,
+        };
+        let opts = Options {
+            rtol,
+            atol_pos: 1e-3 * rtol,
+            h_init: 1e-3,
+            h_max: 1.0,
+            ..Options::default()
+        };
+        let mut ros2 = Ros2::new(opts);
+        let mut x = vec![0.1];
+        let st = ros2
+            .integrate(&mut p, &mut x, 0.0, 4.0, 4.0, |_, _, _| {})
+            .unwrap();
+        let t = ros2.time();
+        assert!((4.0..4.0 * 1.25).contains(&t), "ends at {t}");
+        let err = (x[0] - p.exact(t)).abs() / p.exact(t);
+        eprintln!(
+            "rtol {rtol:e}: relative global error {err:.3e} ({:.2} rtol) in {} steps, {} rejected",
+            err / rtol,
+            st.steps,
+            st.rejected
+        );
+        assert!(err <= rtol, "rtol {rtol:e}: global error {err:e}");
+        assert!(
+            err < 0.5 * prev,
+            "rtol {rtol:e}: error {err:e} after {prev:e}"
+        );
+        prev = err;
+    }
+}
+
+/// A failing right-hand side: the error comes back and the statistics until then stay on the solver.
+struct FailsAfter(f64);
+
+impl Problem for FailsAfter {
+    type Lu = DenseLu;
+
+    fn dim(&self) -> usize {
+        1
+    }
+
+    fn rhs(&mut self, t: f64, x: &[f64], f: &mut [f64]) -> Result<(), IntegrationError> {
+        if t > self.0 {
+            return Err(SystemError::Config(format!("no F beyond t = {}", self.0)).into());
+        }
+        f[0] = -x[0];
+        Ok(())
+    }
+
+    fn jacobian(
+        &mut self,
+        _t: f64,
+        _x: &[f64],
+        jac: &mut DMatrix<f64>,
+    ) -> Result<(), IntegrationError> {
+        jac[(0, 0)] = -1.0;
+        Ok(())
+    }
+}
+
+#[test]
+fn statistics_survive_a_failure() {
+    let opts = Options {
+        fixed_step: Some(0.01),
+        ..Options::default()
+    };
+    let mut ros2 = Ros2::new(opts);
+    let mut x = vec![1.0];
+    let mut seen = 0;
+    let e = ros2
+        .integrate(&mut FailsAfter(0.5), &mut x, 0.0, 1.0, 0.1, |_, _, _| {
+            seen += 1
+        })
+        .unwrap_err();
+    assert_eq!(e.to_string(), "no F beyond t = 0.5");
+    let st = ros2.stats();
+    // the steps up to t = 0.5 (the first whose F_t difference reaches past 0.5 fails), outputs at 0, 0.1, ... 0.4
+    assert!((49..=50).contains(&st.steps), "{st:?}");
+    assert!(st.rhs_evals >= 3 * st.steps, "{st:?}");
+    assert!((5..=6).contains(&seen), "{seen} outputs");
+    assert_eq!(ros2.time(), 0.01 * st.steps as f64);
+}
