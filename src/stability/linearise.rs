@@ -175,7 +175,7 @@ impl WagonLinear {
                 }
             },
         )
-        .map_err(|(source, _)| StabilityError::CurvingRun { source })?;
+        .map_err(|source| StabilityError::CurvingRun { source })?;
         let mut x0: Vec<f64> = acc.iter().map(|a| a / n.max(1) as f64).collect();
         // the track inputs of the curve body at t = 0 for every later evaluation
         sys.cfg.start = sys.distance(dist / speed);
