@@ -303,8 +303,14 @@ fn eigen_and_critical_speed_commands_keep_their_contract() {
         .arg(&out)
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--method guess"));
+    // a choice not among the listed ones is a bad command line (clap's ValueEnum): exit 2, naming the value and the
+    // choices
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("guess") && e.contains("--method") && e.contains("linear") && e.contains("nonlinear"),
+        "{e}"
+    );
     let o = Command::new(env!("CARGO_BIN_EXE_threepiece"))
         .args(["eigen", "4.1", "--speed=-3"])
         .output()

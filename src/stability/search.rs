@@ -155,10 +155,13 @@ mod tests {
         .unwrap();
         let vc = s.critical.critical_speed_m_s.unwrap();
         assert!(vc >= 7.3 && vc - 7.3 <= 0.01, "{vc}");
-        // every grid speed once, in order, then the bisection's; the by-product belongs to its speed
-        assert_eq!(&s.critical.speeds_tried[..10], grid.as_slice());
+        // the search walks the grid to its first unstable speed (8), then bisects; every grid speed was evaluated
+        // (in parallel) and the by-product belongs to its speed
+        assert_eq!(&s.critical.speeds_tried[..8], &grid[..8]);
+        let bisection = s.critical.speeds_tried.len() - 8;
+        assert!(bisection >= 6, "1 m/s to 0.01 m/s takes 7 halvings");
+        assert_eq!(s.evaluated.len(), grid.len() + bisection);
         assert_eq!(s.at(vc), Some(&(vc * 2.0)));
-        assert_eq!(s.evaluated.len(), s.critical.speeds_tried.len());
         // stable everywhere: no critical speed
         let s = search_parallel(
             &grid,
