@@ -7,16 +7,30 @@ use std::path::{Path, PathBuf};
 pub enum OutputError {
     #[error("plot `{title}`: {message}")]
     Plot { title: String, message: String },
-    #[error("SVG to PNG: {0}")]
-    Png(String),
+    #[error("SVG to PNG: the SVG does not parse: {0}")]
+    Svg(#[from] resvg::usvg::Error),
+    #[error("SVG to PNG: the image is empty ({width} x {height} pixels)")]
+    EmptyImage { width: u32, height: u32 },
+    #[error("SVG to PNG: cannot encode the PNG: {0}")]
+    PngEncode(#[source] Box<dyn std::error::Error + Send + Sync>),
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
         #[source]
         source: std::io::Error,
     },
-    #[error("{path}: {message}")]
-    Parquet { path: PathBuf, message: String },
+    #[error("{}: cannot write Parquet: {source}", path.display())]
+    Parquet {
+        path: PathBuf,
+        #[source]
+        source: parquet::errors::ParquetError,
+    },
+    #[error("{}: cannot write Parquet: {source}", path.display())]
+    ParquetIo {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 /// Writes `text` to `path` through a temporary file and a rename, so that a reader never sees half a file.
@@ -153,15 +167,18 @@ pub fn svg_to_png(svg: &str) -> Result<Vec<u8>, OutputError> {
         font_family: "DejaVu Sans".into(),
         ..usvg::Options::default()
     };
-    let tree = usvg::Tree::from_str(svg, &opt).map_err(|e| OutputError::Png(e.to_string()))?;
+    let tree = usvg::Tree::from_str(svg, &opt)?;
     let size = tree.size().to_int_size();
-    let mut pixmap = tiny_skia::Pixmap::new(size.width(), size.height())
-        .ok_or_else(|| OutputError::Png("empty image".into()))?;
+    let mut pixmap =
+        tiny_skia::Pixmap::new(size.width(), size.height()).ok_or(OutputError::EmptyImage {
+            width: size.width(),
+            height: size.height(),
+        })?;
     pixmap.fill(tiny_skia::Color::WHITE);
     resvg::render(&tree, tiny_skia::Transform::default(), &mut pixmap.as_mut());
     pixmap
         .encode_png()
-        .map_err(|e| OutputError::Png(e.to_string()))
+        .map_err(|e| OutputError::PngEncode(Box::new(e)))
 }
 
 /// Writes bytes atomically (temporary file, rename).
@@ -202,9 +219,13 @@ pub fn write_parquet_atomic(
     use parquet::file::writer::SerializedFileWriter;
     use parquet::schema::types::Type;
     use std::sync::Arc;
-    let err = |e: &dyn std::fmt::Display| OutputError::Parquet {
+    let err = |source: parquet::errors::ParquetError| OutputError::Parquet {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        source,
+    };
+    let io = |source: std::io::Error| OutputError::ParquetIo {
+        path: path.to_path_buf(),
+        source,
     };
     let fields: Vec<Arc<Type>> = header
         .iter()
@@ -215,33 +236,34 @@ pub fn write_parquet_atomic(
                 .map(Arc::new)
         })
         .collect::<Result<_, _>>()
-        .map_err(|e| err(&e))?;
+        .map_err(err)?;
     let schema = Arc::new(
         Type::group_type_builder("history")
             .with_fields(fields)
             .build()
-            .map_err(|e| err(&e))?,
+            .map_err(err)?,
     );
     let tmp = path.with_extension("parquet.tmp");
-    let file = std::fs::File::create(&tmp).map_err(|e| err(&e))?;
+    let file = std::fs::File::create(&tmp).map_err(io)?;
     let mut w =
         SerializedFileWriter::new(file, schema, Arc::new(WriterProperties::builder().build()))
-            .map_err(|e| err(&e))?;
-    let mut rg = w.next_row_group().map_err(|e| err(&e))?;
+            .map_err(err)?;
+    let mut rg = w.next_row_group().map_err(err)?;
     let mut col = Vec::with_capacity(rows.len());
     for j in 0..header.len() {
         col.clear();
         col.extend(rows.iter().map(|r| r.get(j).copied().unwrap_or(f64::NAN)));
-        let mut c = rg
-            .next_column()
-            .map_err(|e| err(&e))?
-            .ok_or_else(|| err(&"fewer columns than the header"))?;
+        let mut c = rg.next_column().map_err(err)?.ok_or_else(|| {
+            err(parquet::errors::ParquetError::General(
+                "the writer has fewer columns than the header".into(),
+            ))
+        })?;
         c.typed::<DoubleType>()
             .write_batch(&col, None, None)
-            .map_err(|e| err(&e))?;
-        c.close().map_err(|e| err(&e))?;
+            .map_err(err)?;
+        c.close().map_err(err)?;
     }
-    rg.close().map_err(|e| err(&e))?;
-    w.close().map_err(|e| err(&e))?;
-    std::fs::rename(&tmp, path).map_err(|e| err(&e))
+    rg.close().map_err(err)?;
+    w.close().map_err(err)?;
+    std::fs::rename(&tmp, path).map_err(io)
 }

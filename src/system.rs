@@ -65,8 +65,8 @@ pub enum SystemError {
     },
     #[error(transparent)]
     Equilibrium(#[from] EquilibriumError),
-    #[error("{0}")]
-    Config(String),
+    #[error("side_bearer_friction.kind = \"gapped\" needs the vehicle file's side_bearer.kz and side_bearer.preload at 0 (the gapped bearer's stop acts in the runtime), found kz = {kz} N/m, preload = {preload} N")]
+    GappedSideBearerWithSpring { kz: f64, preload: f64 },
 }
 
 /// Everything a simulation is made of.
@@ -322,11 +322,7 @@ impl System {
                 p.values[param::SIDE_BEARER_PRELOAD],
             );
             if kz != 0.0 || pre != 0.0 {
-                return Err(SystemError::Config(format!(
-                    "side_bearer_friction.kind = \"gapped\" needs the vehicle file's side_bearer.kz and \
-                     side_bearer.preload at 0 (the gapped bearer's stop acts in the runtime), found kz = {kz} N/m, \
-                     preload = {pre} N"
-                )));
+                return Err(SystemError::GappedSideBearerWithSpring { kz, preload: pre });
             }
         }
         let (ab, af) = (

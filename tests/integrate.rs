@@ -4,7 +4,6 @@
 
 use nalgebra::DMatrix;
 use threepiece::integrate::{DenseLu, IntegrationError, Options, Problem, Ros2};
-use threepiece::system::SystemError;
 
 /// Which matrix a problem hands out as its Jacobian.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -409,7 +408,11 @@ impl Problem for FailsAfter {
 
     fn rhs(&mut self, t: f64, x: &[f64], f: &mut [f64]) -> Result<(), IntegrationError> {
         if t > self.0 {
-            return Err(SystemError::Config(format!("no F beyond t = {}", self.0)).into());
+            return Err(IntegrationError::NotFinite {
+                t,
+                component: "x",
+                value: f64::NAN,
+            });
         }
         f[0] = -x[0];
         Ok(())
@@ -440,7 +443,10 @@ fn statistics_survive_a_failure() {
             seen += 1
         })
         .unwrap_err();
-    assert_eq!(e.to_string(), "no F beyond t = 0.5");
+    assert!(
+        matches!(e, IntegrationError::NotFinite { t, component: "x", .. } if t > 0.5),
+        "{e}"
+    );
     let st = ros2.stats();
     // the steps up to t = 0.5 (the first whose F_t difference reaches past 0.5 fails), outputs at 0, 0.1, ... 0.4
     assert!((49..=50).contains(&st.steps), "{st:?}");

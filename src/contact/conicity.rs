@@ -18,8 +18,12 @@ use super::table::{hermite, pchip_slopes};
 pub enum ConicityError {
     #[error("amplitude {amplitude_mm:.3} mm: the Delta-r data (half width {reach_mm:.3} mm) hold no oscillation of that amplitude about its own centre")]
     Unreachable { amplitude_mm: f64, reach_mm: f64 },
-    #[error("Delta-r data: {0}")]
-    Data(String),
+    #[error("Delta-r data: {n} points; at least 3 are needed")]
+    TooFewPoints { n: usize },
+    #[error("Delta-r data: a value is not a finite number")]
+    NotFinite,
+    #[error("Delta-r data: two points at the same lateral shift ({y_mm} mm)")]
+    RepeatedShift { y_mm: f64 },
 }
 
 /// A rolling radius difference function `Delta r(y) = r_left - r_right` (m) on increasing y (m).
@@ -33,19 +37,14 @@ pub struct DeltaR {
 impl DeltaR {
     pub fn new(mut pts: Vec<(f64, f64)>) -> Result<DeltaR, ConicityError> {
         if pts.len() < 3 {
-            return Err(ConicityError::Data(format!(
-                "{} points; at least 3 are needed",
-                pts.len()
-            )));
+            return Err(ConicityError::TooFewPoints { n: pts.len() });
         }
         if pts.iter().any(|(a, b)| !a.is_finite() || !b.is_finite()) {
-            return Err(ConicityError::Data("a value is not a finite number".into()));
+            return Err(ConicityError::NotFinite);
         }
-        pts.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
-        if pts.windows(2).any(|w| w[1].0 <= w[0].0) {
-            return Err(ConicityError::Data(
-                "two points at the same lateral shift".into(),
-            ));
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some(w) = pts.windows(2).find(|w| w[1].0 <= w[0].0) {
+            return Err(ConicityError::RepeatedShift { y_mm: w[0].0 * 1e3 });
         }
         let y: Vec<f64> = pts.iter().map(|p| p.0).collect();
         let dr: Vec<f64> = pts.iter().map(|p| p.1).collect();
