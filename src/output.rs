@@ -7,25 +7,25 @@ use std::path::{Path, PathBuf};
 pub enum OutputError {
     #[error("plot `{title}`: {message}")]
     Plot { title: String, message: String },
-    #[error("SVG to PNG: the SVG does not parse: {0}")]
+    #[error("SVG to PNG: the SVG does not parse")]
     Svg(#[from] resvg::usvg::Error),
     #[error("SVG to PNG: the image is empty ({width} x {height} pixels)")]
     EmptyImage { width: u32, height: u32 },
-    #[error("SVG to PNG: cannot encode the PNG: {0}")]
+    #[error("SVG to PNG: cannot encode the PNG")]
     PngEncode(#[source] Box<dyn std::error::Error + Send + Sync>),
-    #[error("{path}: {source}")]
+    #[error("{}: cannot write", path.display())]
     Io {
         path: PathBuf,
         #[source]
         source: std::io::Error,
     },
-    #[error("{}: cannot write Parquet: {source}", path.display())]
+    #[error("{}: cannot write Parquet", path.display())]
     Parquet {
         path: PathBuf,
         #[source]
         source: parquet::errors::ParquetError,
     },
-    #[error("{}: cannot write Parquet: {source}", path.display())]
+    #[error("{}: cannot write Parquet", path.display())]
     ParquetIo {
         path: PathBuf,
         #[source]

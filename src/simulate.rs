@@ -15,9 +15,9 @@ use std::path::{Path, PathBuf};
 pub enum RunError {
     #[error(transparent)]
     System(#[from] SystemError),
-    #[error("{0}")]
+    #[error(transparent)]
     Integration(#[from] IntegrationError),
-    #[error("contact table: {0}")]
+    #[error(transparent)]
     Table(#[from] table::TableError),
     #[error("{file}: cannot write: {error}")]
     Io {

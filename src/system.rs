@@ -57,9 +57,10 @@ pub const FRICTION_BLOCKS: [(usize, usize); 22] = {
 
 #[derive(Debug, thiserror::Error)]
 pub enum SystemError {
-    #[error("wheel/rail contact: {source} (wheelset {wheelset} at t = {t:.4} s); hint: the wheelset left the table's lateral range (derailment or a table too narrow: raise --y-max-mm)")]
+    #[error("wheel/rail contact: {error} (wheelset {wheelset} at t = {t:.4} s); hint: the wheelset left the table's lateral range (derailment or a table too narrow: raise --y-max-mm)")]
     Contact {
-        source: TableError,
+        /// the table's error, shown in the message (not as a separate cause)
+        error: TableError,
         wheelset: usize,
         t: f64,
     },
@@ -435,8 +436,8 @@ impl System {
         let eq = equilibrium::solve(&mut sys.wagon, &TrackInputs::straight(), 0.0, &stand)?;
         let t0 = sys
             .contact_table_at(0.0)
-            .map_err(|source| SystemError::Contact {
-                source,
+            .map_err(|error| SystemError::Contact {
+                error,
                 wheelset: 0,
                 t: 0.0,
             })?;
@@ -568,8 +569,8 @@ impl System {
         let tab = self
             .contact
             .table_at(y_rel, q[6 * b + 5])
-            .map_err(|source| SystemError::Contact {
-                source,
+            .map_err(|error| SystemError::Contact {
+                error,
                 wheelset: ws + 1,
                 t,
             })?;

@@ -199,3 +199,15 @@ pub const SHIPPED: &[Shipped] = &[
 pub fn shipped(name: &str) -> Option<&'static Shipped> {
     SHIPPED.iter().find(|s| s.name == name)
 }
+
+/// A profile by name or file: `s1002-analytic` (the EN 13715 definition, sampled every 0.1 mm), a shipped profile
+/// by name ([`SHIPPED`]), else a profile file ([`profile::read_profile`]).
+pub fn load_profile(name: &str) -> Result<profile::Profile, profile::ProfileError> {
+    if name == "s1002-analytic" {
+        return Ok(profile::s1002(1e-4));
+    }
+    if let Some(s) = shipped(name) {
+        return s.profile();
+    }
+    profile::read_profile(std::path::Path::new(name))
+}

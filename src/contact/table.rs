@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
 pub enum TableError {
-    #[error("contact table: {0}")]
+    #[error(transparent)]
     Profile(#[from] super::profile::ProfileError),
     #[error("contact table: {rail}: {reason} {depth_mm} mm below the rail top, so the gauge point cannot be found")]
     GaugePoint {

@@ -50,18 +50,18 @@ pub enum StabilityError {
         expected: &'static str,
     },
     /// the run into the curve that finds the steady curving state failed
-    #[error("the run into the curve (to find the steady curving state) failed: {source}")]
+    #[error("the run into the curve (to find the steady curving state) failed")]
     CurvingRun {
         #[source]
         source: crate::integrate::IntegrationError,
     },
-    #[error("{}: cannot write: {source}", path.display())]
+    #[error("{}: cannot write", path.display())]
     Io {
         path: std::path::PathBuf,
         #[source]
         source: std::io::Error,
     },
-    #[error("cannot serialise the report: {0}")]
+    #[error("cannot serialise the report")]
     Json(#[from] serde_json::Error),
     #[error(transparent)]
     Output(#[from] crate::output::OutputError),

@@ -2,12 +2,14 @@
 //! (`serde::Serialize`) and knows how to write it. The command line (`src/main.rs`) parses arguments and
 //! dispatches; nothing here prints.
 //!
+//! - [`contact`]: the contact table of a profile pair with its plots, the equivalent conicity curve;
 //! - [`linear`]: eigenvalues and the linear critical speed, on straight track or about a steady curving state;
 //! - [`nonlinear`]: the nonlinear critical speed by simulation (and the ramp-down procedure);
 //! - [`parameter`]: the nonlinear critical speed over a grid of adapter friction pairs and vehicles;
 //! - [`run`]: time simulations of a case's variants (friction pairs, speeds) with their outputs;
 //! - [`truck`]: the virtual rig tests (warp, rotation) with their outputs.
 
+pub mod contact;
 pub mod linear;
 pub mod nonlinear;
 pub mod parameter;
@@ -32,9 +34,9 @@ pub enum StudyError {
     TruckTest(#[from] crate::trucktest::TruckTestError),
     #[error(transparent)]
     Output(#[from] crate::output::OutputError),
-    #[error("cannot serialise the report: {0}")]
+    #[error("cannot serialise the report")]
     Json(#[from] serde_json::Error),
-    #[error("{}: {source}", path.display())]
+    #[error("{}: cannot write", path.display())]
     Io {
         path: PathBuf,
         #[source]
@@ -48,7 +50,7 @@ pub enum StudyError {
         expected: String,
     },
     /// a study that computed part of its results: they are written, the error says where
-    #[error("case {case}: outputs so far are in {}: {source}", out.display())]
+    #[error("case {case}: outputs so far are in {}", out.display())]
     Partial {
         case: String,
         out: PathBuf,

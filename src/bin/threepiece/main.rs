@@ -12,7 +12,7 @@ use clap::Parser;
 use std::io::Write;
 use std::path::Path;
 use threepiece::contact::conicity::DeltaR;
-use threepiece::contact::profile::Profile;
+use threepiece::contact::load_profile;
 use threepiece::contact::table;
 use threepiece::equilibrium::{self, StandIns};
 use threepiece::layout::{self, ElementLayout};
@@ -90,115 +90,42 @@ fn progress_bar(len: u64, unit: &str, msg: String) -> indicatif::ProgressBar {
     pb
 }
 
-fn load_profile(name: &str) -> Result<Profile> {
-    if name == "s1002-analytic" {
-        return Ok(threepiece::contact::profile::s1002(1e-4));
-    }
-    if let Some(s) = threepiece::contact::shipped(name) {
-        return Ok(s.profile()?);
-    }
-    Ok(threepiece::contact::profile::read_profile(Path::new(name))?)
-}
-
 fn contact_table(a: &ContactTableArgs) -> Result<()> {
-    let (w, r) = (load_profile(&a.wheel)?, load_profile(&a.rail)?);
-    if let Some(d) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
-    }
-    let t = if let (Some(ymax), Some(step)) = (a.yaw_max_mrad, a.yaw_step_mrad) {
-        anyhow::ensure!(
-            (0.0..=200.0).contains(&ymax),
-            "--yaw-max-mrad {ymax}: expected 0 to 200 mrad"
-        );
-        anyhow::ensure!(
-            step.is_finite() && step > 0.0 && ymax / step <= 500.0,
-            "--yaw-step-mrad {step}: expected a positive step, at most 500 steps to --yaw-max-mrad"
-        );
-        let n = (ymax / step).round() as i64;
-        let yaws: Vec<f64> = (-n..=n).map(|k| k as f64 * step * 1e-3).collect();
-        let started = std::time::Instant::now();
-        let yt = table::generate_yaw(&w, &r, &a.geometry.options()?, &yaws)?;
-        log::info!(
-            "{} shifts x {} yaw angles in {:.2} s",
-            yt.tables[0].rows.len(),
-            yaws.len(),
-            started.elapsed().as_secs_f64()
-        );
-        yt.write(&a.out)?;
-        yt.at_zero().clone()
-    } else {
-        let t = table::generate(&w, &r, &a.geometry.options()?)?;
-        t.write(&a.out)?;
-        t
+    let yaw = match (a.yaw_max_mrad, a.yaw_step_mrad) {
+        (Some(max), Some(step)) => Some(study::contact::YawRange {
+            max_rad: max * 1e-3,
+            step_rad: step * 1e-3,
+        }),
+        _ => None,
     };
-    let stem = a.out.with_extension("");
-    t.write_plots(&stem)?;
-    let two = t
-        .rows
-        .iter()
-        .filter(|r| r.left2.is_some() || r.right2.is_some())
-        .count();
-    log::info!(
-        "{}: {} lateral positions, {} with two-point contact; plots {}_*.svg",
-        a.out.display(),
-        t.rows.len(),
-        two,
-        stem.display()
-    );
+    study::contact::contact_table(&a.wheel, &a.rail, &a.geometry.options()?, yaw, &a.out)?;
     Ok(())
 }
 
 fn conicity(a: &ConicityArgs) -> Result<()> {
-    let dr = if let Some(f) = &a.delta_r {
+    let (dr, name) = if let Some(f) = &a.delta_r {
         let text = std::fs::read_to_string(f)
             .with_context(|| format!("{}: cannot read the Delta-r file", f.display()))?;
         let pts = threepiece::contact::profile::parse_two_column(&text, &f.display().to_string())?;
-        DeltaR::new(pts.iter().map(|(y, d)| (y * 1e-3, d * 1e-3)).collect())
-            .with_context(|| format!("{}", f.display()))?
+        let dr = DeltaR::new(pts.iter().map(|(y, d)| (y * 1e-3, d * 1e-3)).collect())
+            .with_context(|| format!("{}", f.display()))?;
+        (dr, f.display().to_string())
     } else if let (Some(w), Some(r)) = (&a.wheel, &a.rail) {
         let t = table::generate(&load_profile(w)?, &load_profile(r)?, &a.geometry.options()?)?;
-        DeltaR::new(t.delta_r())?
+        (DeltaR::new(t.delta_r())?, format!("{w} on {r}"))
     } else {
         anyhow::bail!("give either --delta-r FILE or --wheel W --rail R");
     };
-    let mut so = std::io::stdout().lock();
-    writeln!(so, "amplitude_mm,tan_gamma_e")?;
-    let mut unreachable = Vec::new();
-    let mut pts: Vec<(f64, f64)> = Vec::new();
-    for amp in parse_range(&a.amplitudes_mm)? {
-        match dr.equivalent_conicity(amp * 1e-3) {
-            Ok(c) => {
-                writeln!(so, "{amp:.3},{c:.6}")?;
-                pts.push((amp, c));
-            }
-            Err(e) => {
-                writeln!(so, "{amp:.3},unreachable")?;
-                unreachable.push(e.to_string());
-            }
-        }
-    }
-    if let Some(first) = unreachable.first() {
-        log::warn!("{} amplitude(s) not reached by the data ({first}); reported as `unreachable`, not extrapolated", unreachable.len());
-    }
+    let amplitudes: Vec<f64> = parse_range(&a.amplitudes_mm)?
+        .into_iter()
+        .map(|mm| mm * 1e-3)
+        .collect();
+    let curve = study::contact::conicity_curve(&dr, &amplitudes, &name);
+    std::io::stdout()
+        .lock()
+        .write_all(curve.to_csv().as_bytes())?;
     if let Some(stem) = &a.plot {
-        let name = match (&a.wheel, &a.rail) {
-            (Some(w), Some(r)) => format!("{w} on {r}"),
-            _ => a
-                .delta_r
-                .as_ref()
-                .map(|f| f.display().to_string())
-                .unwrap_or_default(),
-        };
-        let svg = threepiece::output::line_plot_svg(
-            &format!("equivalent conicity (EN 15302 regression): {name}"),
-            "amplitude [mm] (half the peak-to-peak motion about its centre)",
-            "tan(gamma_e) [-]",
-            &[threepiece::output::Series {
-                name: &name,
-                points: pts,
-            }],
-        )?;
-        threepiece::output::write_plot(stem, &svg)?;
+        curve.write_plot(stem)?;
     }
     Ok(())
 }
