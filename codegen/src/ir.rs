@@ -334,8 +334,7 @@ mod tests {
     fn unsupported_operation_is_named() {
         let v: Value = serde_json::json!(["ERF", 1, 0, 0]);
         let err = parse_instr(&v, Path::new("test.json"), 1)
-            .err()
-            .expect("ERF is not supported")
+            .expect_err("ERF is not supported")
             .to_string();
         assert!(
             err.contains("OP_ERF") && err.contains("test.json") && err.contains("instruction 1"),
@@ -346,9 +345,7 @@ mod tests {
     #[test]
     fn missing_argument_is_an_arity_error() {
         let v: Value = serde_json::json!(["ADD", 1, 0]);
-        let err = parse_instr(&v, Path::new("test.json"), 3)
-            .err()
-            .expect("ADD needs two arguments");
+        let err = parse_instr(&v, Path::new("test.json"), 3).expect_err("ADD needs two arguments");
         assert!(
             matches!(
                 err,

@@ -89,7 +89,8 @@ pub fn run(
                 Some(&pb),
             );
             pb.finish_and_clear();
-            res
+            // what the run left, whether it failed or not
+            simulate::outcome(res)
         })
         .collect();
     let mut report = RunReport {
@@ -98,8 +99,9 @@ pub fn run(
     };
     let mut failure = None;
     let mut lines: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-    for (k, (res, &(pair, speed))) in results.into_iter().zip(&variants).enumerate() {
-        let (hist, summary, err) = simulate::outcome(res);
+    for (k, ((hist, summary, err), &(pair, speed))) in
+        results.into_iter().zip(&variants).enumerate()
+    {
         let dir = variant_folder(sc, out, pair, speed);
         if let (Some(sx), Some(y)) = (hist.column("s_m"), hist.column("wheelset_1_y_m")) {
             lines.push((

@@ -8,4 +8,4 @@ pub const FUNCTIONS: [&str; 1] = ["ops"];
 pub const MODEL: &str = "opcheck";
 pub const MODEL_SOURCES_SHA256: &str = "30402abaf1b41973b60c53fdf5b3b9c1ffe3f358c5af2b58095ead361c83a73b";
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
-pub const GENERATOR_FINGERPRINT: &str = "112375ef7a74d780";
+pub const GENERATOR_FINGERPRINT: &str = "caf6f2e27c1adf78";

@@ -882,4 +882,4 @@ pub mod element {
     pub const WHEELS: [usize; 8] = [72, 79, 86, 93, 100, 107, 114, 121];
 }
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
-pub const GENERATOR_FINGERPRINT: &str = "112375ef7a74d780";
+pub const GENERATOR_FINGERPRINT: &str = "caf6f2e27c1adf78";

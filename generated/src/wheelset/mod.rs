@@ -100,4 +100,4 @@ pub mod param {
     pub const CREEP_F22: usize = 8;
 }
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
-pub const GENERATOR_FINGERPRINT: &str = "112375ef7a74d780";
+pub const GENERATOR_FINGERPRINT: &str = "caf6f2e27c1adf78";
