@@ -120,6 +120,12 @@ pub fn solve(
     Ok(finish(q, it_total, residual, e, &layout, stand_ins))
 }
 
+/// The static equilibrium at rest on straight level track with the default stand-ins: where every run, the rig
+/// tests and the equilibrium report start.
+pub fn at_rest(wagon: &mut Wagon) -> Result<Equilibrium, EquilibriumError> {
+    solve(wagon, &TrackInputs::straight(), 0.0, &StandIns::default())
+}
+
 /// The equilibrium's residual at fixed track and speed, for [`crate::newton`]: the residual and its Jacobian come
 /// from one evaluation, so the Jacobian of the last residual is kept.
 struct Statics<'a> {

@@ -18,7 +18,7 @@
 //!   bearers' top-face friction resist. EN 14363's X-factor is the largest moment over the bogie wheelbase times the
 //!   static axle load, `X = M_z / (2a* 2Q_0)`.
 
-use crate::equilibrium::{self, EquilibriumError, StandIns};
+use crate::equilibrium::{self, EquilibriumError};
 use crate::friction::{FrictionParams, Mode, SlopeMode, Vec2};
 use crate::layout::{comp, param, Dof, ElementLayout, N_DOF, N_ELEMENTS};
 use crate::params::Params;
@@ -103,12 +103,7 @@ pub fn run(
         });
     }
     let mut wagon = Wagon::new(params);
-    let eq = equilibrium::solve(
-        &mut wagon,
-        &TrackInputs::straight(),
-        0.0,
-        &StandIns::default(),
-    )?;
+    let eq = equilibrium::at_rest(&mut wagon)?;
     let layout = ElementLayout::new();
     let yaw = crate::layout::dof(crate::layout::BOLSTERS[truck - 1], Dof::Yaw);
     // the imposed motion per unit angle

@@ -14,13 +14,13 @@ use std::path::Path;
 use threepiece::contact::conicity::DeltaR;
 use threepiece::contact::load_profile;
 use threepiece::contact::table;
-use threepiece::equilibrium::{self, StandIns};
+use threepiece::equilibrium;
 use threepiece::layout::{self, ElementLayout};
 use threepiece::params::Params;
 use threepiece::scenario::Scenario;
 use threepiece::stability::MIN_SPEED;
 use threepiece::study::{self, linear::SpeedSearch};
-use threepiece::wagon::{TrackInputs, Wagon};
+use threepiece::wagon::Wagon;
 
 fn main() -> std::process::ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
@@ -133,12 +133,7 @@ fn conicity(a: &ConicityArgs) -> Result<()> {
 fn equilibrium_report(set: &str, out: &Path) -> Result<()> {
     let params = Params::builtin_or_file(set)?;
     let mut wagon = Wagon::new(&params);
-    let eq = equilibrium::solve(
-        &mut wagon,
-        &TrackInputs::straight(),
-        0.0,
-        &StandIns::default(),
-    )?;
+    let eq = equilibrium::at_rest(&mut wagon)?;
     let layout = ElementLayout::new();
     let weight = params.total_mass() * threepiece::GRAVITY;
     let mut csv = String::from("element,load_N\n");
