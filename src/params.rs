@@ -109,40 +109,130 @@ pub(crate) fn parse_table(text: &str, file: &Path) -> Result<toml::Table, ParamE
         })
 }
 
+/// The dotted path (`stability.v_step_m_s`, `track[2].radius_m`) of the key or value of `text` at byte `pos`: the
+/// innermost key or value whose span holds it. Empty when none does (or `text` is no TOML).
+pub(crate) fn key_path_at(text: &str, pos: usize) -> String {
+    use toml::de::{DeTable, DeValue};
+    fn table(t: &DeTable, path: &str, pos: usize, best: &mut Option<(usize, String)>) {
+        for (k, v) in t.iter() {
+            let p = if path.is_empty() {
+                k.get_ref().to_string()
+            } else {
+                format!("{path}.{}", k.get_ref())
+            };
+            for span in [k.span(), v.span()] {
+                if span.contains(&pos) && best.as_ref().is_none_or(|b| span.len() <= b.0) {
+                    *best = Some((span.len(), p.clone()));
+                }
+            }
+            value(v.get_ref(), &p, pos, best);
+        }
+    }
+    fn value(v: &DeValue, path: &str, pos: usize, best: &mut Option<(usize, String)>) {
+        match v {
+            DeValue::Table(t) => table(t, path, pos, best),
+            DeValue::Array(a) => {
+                for (i, x) in a.iter().enumerate() {
+                    let p = format!("{path}[{i}]");
+                    let span = x.span();
+                    if span.contains(&pos) && best.as_ref().is_none_or(|b| span.len() < b.0) {
+                        *best = Some((span.len(), p.clone()));
+                    }
+                    value(x.get_ref(), &p, pos, best);
+                }
+            }
+            _ => {}
+        }
+    }
+    let Ok(root) = DeTable::parse(text) else {
+        return String::new();
+    };
+    let mut best = None;
+    table(root.get_ref(), "", pos, &mut best);
+    best.map(|b| b.1).unwrap_or_default()
+}
+
+/// A typed deserialisation of a TOML text (`T`, with `deny_unknown_fields` and the choices as enums), or: Err(None)
+/// for text that is no TOML at all (the caller's syntax error, `message`), Err(Some(field)) for a field of the wrong
+/// type, an unknown key or a bad choice, `field` the dotted path of the key at the error (empty for the top level).
+/// `message` is toml's own (line, column, the line and what was expected).
+pub(crate) fn deserialize<T: serde::de::DeserializeOwned>(
+    text: &str,
+) -> Result<T, (Option<String>, String)> {
+    toml::from_str::<T>(text).map_err(|e| {
+        let message = e.to_string().trim_end().to_string();
+        if text.parse::<toml::Table>().is_err() {
+            return (None, message);
+        }
+        let field = e
+            .span()
+            .map(|s| key_path_at(text, s.start))
+            .unwrap_or_default();
+        (Some(field), message)
+    })
+}
+
+/// A parameter file as it is read: `[section]` tables of `name = number`.
+type RawValues = std::collections::BTreeMap<String, std::collections::BTreeMap<String, f64>>;
+
 /// Parses and validates a parameter file's text against a generated model's parameter list (`infos`): every
 /// field known, present, a number, within its constraint; `file` names it in the errors. Values in the order of
 /// `infos`, SI units.
 pub fn parse_values(text: &str, file: &Path, infos: &[ParamInfo]) -> Result<Vec<f64>, ParamError> {
-    let table = parse_table(text, file)?;
+    let known_in = |field: &str| {
+        let section = field.split('.').next().unwrap_or("");
+        let mut known: Vec<&str> = infos
+            .iter()
+            .filter(|i| i.name.starts_with(&format!("{section}.")))
+            .map(|i| i.name)
+            .collect();
+        if known.is_empty() {
+            known = infos.iter().map(|i| i.name).collect();
+        }
+        known.join(", ")
+    };
+    let unknown = |field: String| ParamError::Unknown {
+        file: file.to_path_buf(),
+        known: known_in(&field),
+        field,
+    };
+    let table: RawValues = deserialize(text).map_err(|(field, message)| match field {
+        None => ParamError::Syntax {
+            file: file.to_path_buf(),
+            message,
+        },
+        Some(field) => match infos.iter().find(|i| i.name == field) {
+            // a known parameter that is not a number
+            Some(info) => ParamError::NotANumber {
+                file: file.to_path_buf(),
+                field,
+                unit: info.unit,
+                found: message,
+            },
+            // a value where a section's table belongs, or a key in no section
+            None if !field.is_empty() => unknown(field),
+            None => ParamError::Syntax {
+                file: file.to_path_buf(),
+                message,
+            },
+        },
+    })?;
     // unknown fields first: a misspelt key then explains the "missing" one
-    for (sec, v) in &table {
-        let fields: Vec<String> = match v.as_table() {
-            Some(t) => t.keys().map(|k| format!("{sec}.{k}")).collect(),
-            None => vec![sec.clone()],
-        };
-        for field in fields {
+    for (sec, t) in &table {
+        if t.is_empty() && !infos.iter().any(|i| i.name.starts_with(&format!("{sec}."))) {
+            return Err(unknown(sec.clone()));
+        }
+        for k in t.keys() {
+            let field = format!("{sec}.{k}");
             if !infos.iter().any(|i| i.name == field) {
-                let section = field.split('.').next().unwrap_or("");
-                let mut known: Vec<&str> = infos
-                    .iter()
-                    .filter(|i| i.name.starts_with(&format!("{section}.")))
-                    .map(|i| i.name)
-                    .collect();
-                if known.is_empty() {
-                    known = infos.iter().map(|i| i.name).collect();
-                }
-                return Err(ParamError::Unknown {
-                    file: file.to_path_buf(),
-                    field,
-                    known: known.join(", "),
-                });
+                return Err(unknown(field));
             }
         }
     }
     let mut values = Vec::with_capacity(infos.len());
     for info in infos.iter() {
         let (sec, key) = info.name.split_once('.').unwrap_or(("", info.name));
-        let v = table
+        let x = *table
             .get(sec)
             .and_then(|s| s.get(key))
             .ok_or_else(|| ParamError::Missing {
@@ -151,18 +241,6 @@ pub fn parse_values(text: &str, file: &Path, infos: &[ParamInfo]) -> Result<Vec<
                 unit: info.unit,
                 description: info.description,
             })?;
-        let x = match v {
-            toml::Value::Float(x) => *x,
-            toml::Value::Integer(i) => *i as f64,
-            other => {
-                return Err(ParamError::NotANumber {
-                    file: file.to_path_buf(),
-                    field: info.name.to_string(),
-                    unit: info.unit,
-                    found: other.to_string(),
-                })
-            }
-        };
         check(info, x, file)?;
         values.push(x);
     }

@@ -31,20 +31,76 @@
 //! yaw_max_mrad = 20.0; yaw_step_mrad = 2.0   # a yaw dimension, interpolated in the wheelsets' yaw
 //! ```
 
-use crate::friction::{FrictionLaw, FrictionParams, TableReader};
-use crate::params::{parse_table, ParamError, Params};
-use crate::track::irregularity::{Component, Measured, Sinusoid};
+use crate::friction::{FrictionLaw, FrictionParams};
+use crate::params::{ParamError, Params};
+use crate::track::irregularity::{Component, IrregularityError, Measured, Sinusoid};
 use crate::track::{Irregularities, Section, Track};
+use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
+/// A scenario that cannot be used. Every variant but `UnknownCase` names the file; field errors name the field by its
+/// dotted path (`stability.v_step_m_s`, `track[1].radius_m`), the value and what was expected.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
+    /// the vehicle or friction parameter file named by the scenario
     #[error(transparent)]
     Param(#[from] ParamError),
     #[error("unknown case `{name}`: the built-in cases are {known}; or give the path of a scenario file")]
     UnknownCase { name: String, known: String },
-    #[error("{file}: {message}")]
-    Invalid { file: PathBuf, message: String },
+    /// the text is no TOML
+    #[error("{file}: not valid TOML: {message}")]
+    Syntax { file: PathBuf, message: String },
+    /// an unknown key, a value of the wrong type or a choice that is not one of the allowed values; `message` is
+    /// toml's (line, column, the line, what was found and what was expected)
+    #[error("{file}: field `{field}`: {message}")]
+    Field {
+        file: PathBuf,
+        field: String,
+        message: String,
+    },
+    #[error("{file}: field `{field}` is missing: expected {expected}")]
+    Missing {
+        file: PathBuf,
+        field: String,
+        expected: String,
+    },
+    /// a number that is not finite or not within its range
+    #[error("{file}: field `{field}` = {value}: expected {expected}")]
+    OutOfRange {
+        file: PathBuf,
+        field: String,
+        value: f64,
+        expected: String,
+    },
+    #[error("{file}: field `{field}` is an empty list: expected {expected}")]
+    EmptyList {
+        file: PathBuf,
+        field: String,
+        expected: String,
+    },
+    /// a field of another kind of track section or irregularity (`radius_m` on a straight)
+    #[error("{file}: field `{field}` does not belong to {kind}, which takes {allowed}")]
+    NotForKind {
+        file: PathBuf,
+        field: String,
+        kind: String,
+        allowed: String,
+    },
+    /// a choice that the rest of the scenario does not allow (`friction.wedge_law` over a friction file whose
+    /// wedge law is not xia)
+    #[error("{file}: field `{field}` = \"{value}\": expected {expected}")]
+    Choice {
+        file: PathBuf,
+        field: String,
+        value: String,
+        expected: String,
+    },
+    /// the measured irregularity file named by `irregularity.file`
+    #[error("{file}: irregularity.file: {error}")]
+    Irregularity {
+        file: PathBuf,
+        error: IrregularityError,
+    },
 }
 
 /// A scenario, ready to run (one or more variants of adapter friction).
@@ -317,433 +373,627 @@ impl Scenario {
     }
 
     pub fn from_toml_str(text: &str, file: &Path, base: &Path) -> Result<Scenario, ScenarioError> {
-        let t = parse_table(text, file)?;
-        let inv = |message: String| ScenarioError::Invalid {
-            file: file.to_path_buf(),
-            message,
-        };
-        let known = [
-            "case",
-            "description",
-            "vehicle",
-            "speed_m_s",
-            "distance_m",
-            "output_interval_m",
-            "friction",
-            "track",
-            "irregularity",
-            "integrator",
-            "speeds_m_s",
-            "stability",
-            "contact",
-        ];
-        if let Some(k) = t.keys().find(|k| !known.contains(&k.as_str())) {
-            return Err(ParamError::Unknown {
-                file: file.to_path_buf(),
-                field: k.clone(),
-                known: known.join(", "),
+        let raw: RawScenario =
+            crate::params::deserialize(text).map_err(|(field, message)| match field {
+                None => ScenarioError::Syntax {
+                    file: file.to_path_buf(),
+                    message,
+                },
+                Some(field) => ScenarioError::Field {
+                    file: file.to_path_buf(),
+                    field: if field.is_empty() {
+                        "(top level)".into()
+                    } else {
+                        field
+                    },
+                    message,
+                },
+            })?;
+        Check { file }.scenario(raw, file, base)
+    }
+}
+
+// The file format, as read: one struct per table, every key optional (absent keys take their defaults in the
+// validation below, which also checks every number), unknown keys refused, choices as enums.
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScenario {
+    case: Option<String>,
+    description: Option<String>,
+    vehicle: Option<Vehicle>,
+    speed_m_s: Option<f64>,
+    speeds_m_s: Option<Vec<f64>>,
+    distance_m: Option<f64>,
+    output_interval_m: Option<f64>,
+    friction: Option<RawFriction>,
+    track: Option<Vec<RawSection>>,
+    irregularity: Option<RawIrregularity>,
+    integrator: Option<RawIntegrator>,
+    stability: Option<RawStability>,
+    contact: Option<RawContact>,
+}
+
+/// `vehicle`: a built-in parameter set or a parameter file (text; the error lists the built-in sets).
+#[derive(Debug)]
+struct Vehicle(String);
+
+impl<'de> Deserialize<'de> for Vehicle {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Vehicle;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                let known: Vec<&str> = crate::params::BUILTIN.iter().map(|b| b.0).collect();
+                write!(
+                    f,
+                    "text: a built-in vehicle ({}) or the path of a parameter file",
+                    known.join(", ")
+                )
             }
-            .into());
-        }
-        // text fields: absent gives the default, any other type is an error naming the field
-        for k in ["case", "description", "vehicle"] {
-            if let Some(v) = t.get(k) {
-                if !v.is_str() {
-                    let known: Vec<&str> = crate::params::BUILTIN.iter().map(|b| b.0).collect();
-                    return Err(inv(format!(
-                        "`{k}` = {v}: expected text{}",
-                        if k == "vehicle" {
-                            format!(
-                                " (a built-in vehicle, {}, or a parameter file)",
-                                known.join(", ")
-                            )
-                        } else {
-                            String::new()
-                        }
-                    )));
-                }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Vehicle, E> {
+                Ok(Vehicle(v.to_string()))
             }
         }
-        let s = |k: &str, d: &str| t.get(k).and_then(|v| v.as_str()).unwrap_or(d).to_string();
-        let case = s("case", &file.display().to_string());
-        let description = s("description", "");
-        let vehicle = s("vehicle", "loaded");
+        d.deserialize_str(V)
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFriction {
+    file: Option<String>,
+    adapter: Option<Vec<[f64; 2]>>,
+    wedge: Option<f64>,
+    wedge_law: Option<WedgeLaw>,
+    wheel_rail: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum WedgeLaw {
+    Xia,
+    Vampire,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSection {
+    #[serde(rename = "type")]
+    kind: Option<SectionKind>,
+    length_m: Option<f64>,
+    radius_m: Option<f64>,
+    direction: Option<Direction>,
+    superelevation_mm: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum SectionKind {
+    Straight,
+    Transition,
+    Curve,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum Direction {
+    Left,
+    Right,
+}
+
+/// `[irregularity]`: the fields of every kind; the validation refuses those of another kind than `type`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawIrregularity {
+    #[serde(rename = "type")]
+    kind: Option<IrregularityKind>,
+    component: Option<RawComponent>,
+    amplitude_mm: Option<f64>,
+    wavelength_m: Option<f64>,
+    start_m: Option<f64>,
+    cycles: Option<f64>,
+    class: Option<f64>,
+    seed: Option<f64>,
+    end_m: Option<f64>,
+    file: Option<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum IrregularityKind {
+    None,
+    Sinusoidal,
+    Fra,
+    Measured,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum RawComponent {
+    Alignment,
+    Crosslevel,
+    Vertical,
+    Gauge,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawIntegrator {
+    rtol: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawStability {
+    v_min_m_s: Option<f64>,
+    v_max_m_s: Option<f64>,
+    v_step_m_s: Option<f64>,
+    tolerance_m_s: Option<f64>,
+    hunting_amplitude_mm: Option<f64>,
+    window_m: Option<f64>,
+    ramp_deceleration_m_s2: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawContact {
+    gauge_mm: Option<f64>,
+    flange_back_mm: Option<f64>,
+    rail: Option<RawRail>,
+    rail_inclination_1_in: Option<f64>,
+    yaw_max_mrad: Option<f64>,
+    yaw_step_mrad: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+enum RawRail {
+    /// the benchmark UIC60, inclined 1:40 in its file
+    #[serde(rename = "uic60")]
+    Uic60,
+    /// the upright UIC60
+    #[serde(rename = "uic60_true")]
+    Uic60True,
+}
+
+/// The validation of the raw structs: errors name the file and the field.
+struct Check<'a> {
+    file: &'a Path,
+}
+
+impl Check<'_> {
+    /// A required number: present, finite and `ok`; `expected` says what `ok` wants, with its unit.
+    fn req(
+        &self,
+        field: &str,
+        x: Option<f64>,
+        unit: &str,
+        expected: &str,
+        ok: impl Fn(f64) -> bool,
+    ) -> Result<f64, ScenarioError> {
+        let x = x.ok_or_else(|| ScenarioError::Missing {
+            file: self.file.to_path_buf(),
+            field: field.to_string(),
+            expected: format!("{expected} ({unit})"),
+        })?;
+        self.num(field, x, unit, expected, ok)
+    }
+
+    /// A number with a default when absent (the default is not checked).
+    fn opt(
+        &self,
+        field: &str,
+        x: Option<f64>,
+        default: f64,
+        unit: &str,
+        expected: &str,
+        ok: impl Fn(f64) -> bool,
+    ) -> Result<f64, ScenarioError> {
+        match x {
+            None => Ok(default),
+            Some(x) => self.num(field, x, unit, expected, ok),
+        }
+    }
+
+    fn num(
+        &self,
+        field: &str,
+        x: f64,
+        unit: &str,
+        expected: &str,
+        ok: impl Fn(f64) -> bool,
+    ) -> Result<f64, ScenarioError> {
+        if x.is_finite() && ok(x) {
+            Ok(x)
+        } else {
+            Err(self.range(field, x, format!("{expected} ({unit})")))
+        }
+    }
+
+    fn range(&self, field: &str, value: f64, expected: String) -> ScenarioError {
+        ScenarioError::OutOfRange {
+            file: self.file.to_path_buf(),
+            field: field.to_string(),
+            value,
+            expected,
+        }
+    }
+
+    /// Refuses the fields `given` (name, present) that do not belong to `kind`, which takes `allowed`.
+    fn only(
+        &self,
+        prefix: &str,
+        kind: &str,
+        given: &[(&str, bool)],
+        allowed: &[&str],
+    ) -> Result<(), ScenarioError> {
+        match given
+            .iter()
+            .find(|(k, present)| *present && !allowed.contains(k))
+        {
+            Some((k, _)) => Err(ScenarioError::NotForKind {
+                file: self.file.to_path_buf(),
+                field: format!("{prefix}.{k}"),
+                kind: kind.to_string(),
+                allowed: if allowed.is_empty() {
+                    "no other field".into()
+                } else {
+                    allowed.join(", ")
+                },
+            }),
+            None => Ok(()),
+        }
+    }
+
+    fn scenario(
+        &self,
+        raw: RawScenario,
+        file: &Path,
+        base: &Path,
+    ) -> Result<Scenario, ScenarioError> {
+        let case = raw.case.unwrap_or_else(|| file.display().to_string());
+        let description = raw.description.unwrap_or_default();
+        let vehicle = raw.vehicle.map(|v| v.0).unwrap_or_else(|| "loaded".into());
         let params = if crate::params::BUILTIN.iter().any(|(n, _, _)| *n == vehicle) {
             Params::builtin_or_file(&vehicle)?
         } else {
             Params::load(&base.join(&vehicle))?
         };
-        let mut top = TableReader::new(file, "(top level)", &t);
         let pos = |x: f64| x > 0.0;
-        let speed = top.number("speed_m_s", "m/s", "a speed greater than zero", pos)?;
-        let distance = top.number("distance_m", "m", "a distance greater than zero", pos)?;
-        let output_interval = top.number_or(
+        let speed = self.req(
+            "speed_m_s",
+            raw.speed_m_s,
+            "m/s",
+            "a speed greater than zero",
+            pos,
+        )?;
+        let distance = self.req(
+            "distance_m",
+            raw.distance_m,
+            "m",
+            "a distance greater than zero",
+            pos,
+        )?;
+        let output_interval = self.opt(
             "output_interval_m",
+            raw.output_interval_m,
             0.5,
             "m",
             "a distance greater than zero",
             pos,
         )?;
         let mut friction = FrictionParams::builtin();
-        if let Some(v) = t
-            .get("friction")
-            .and_then(|v| v.as_table())
-            .and_then(|f| f.get("file"))
-        {
-            let name = v.as_str().ok_or_else(|| {
-                inv("friction.file: expected the path of a friction parameter file (text)".into())
-            })?;
-            friction = FrictionParams::load(&base.join(name))?;
-        }
         let mut adapter_pairs = vec![friction.adapter.coefficients()];
         let mut wheel_rail_mu = 0.3;
-        if let Some(f) = t.get("friction").and_then(|v| v.as_table()) {
-            let mut r = TableReader::new(file, "friction", f);
-            r.skip("file");
+        if let Some(f) = raw.friction {
+            if let Some(name) = &f.file {
+                friction = FrictionParams::load(&base.join(name))?;
+                adapter_pairs = vec![friction.adapter.coefficients()];
+            }
             let coef = |x: f64| (0.0..=1.0).contains(&x);
-            wheel_rail_mu = r.number_or(
-                "wheel_rail",
+            let expected = "a friction coefficient in [0, 1]";
+            wheel_rail_mu = self.opt(
+                "friction.wheel_rail",
+                f.wheel_rail,
                 0.3,
                 "-",
-                "a friction coefficient in [0, 1]",
+                expected,
                 coef,
             )?;
-            let w = r.number_or(
-                "wedge",
+            let w = self.opt(
+                "friction.wedge",
+                f.wedge,
                 friction.wedge.law.coefficients().0,
                 "-",
-                "a friction coefficient in [0, 1]",
+                expected,
                 coef,
             )?;
-            let wedge_law = r.string_or("wedge_law", "xia")?;
-            friction.wedge.law = match (wedge_law.as_str(), friction.wedge.law) {
-                ("xia", FrictionLaw::Xia(mut x)) => {
-                    x.mu_static = w;
-                    x.mu_kinetic = w;
-                    FrictionLaw::Xia(x)
-                }
-                ("vampire", FrictionLaw::Xia(x)) => {
-                    FrictionLaw::Vampire(crate::friction::Vampire {
-                        mu: w,
-                        stick_stiffness: x.stick_stiffness,
-                        stick_damping: x.stick_damping,
-                    })
-                }
-                (other, _) => {
-                    return Err(inv(format!(
-                        "friction.wedge_law: `{other}` is not xia or vampire"
-                    )))
-                }
-            };
-            if let Some(a) = f.get("adapter") {
-                let pairs = a.as_array().ok_or_else(|| {
-                    inv("friction.adapter: expected a list of [static, kinetic] pairs".into())
-                })?;
-                adapter_pairs.clear();
-                for p in pairs {
-                    let v: Vec<f64> = p
-                        .as_array()
-                        .map(|x| {
-                            x.iter()
-                                .filter_map(|y| y.as_float().or(y.as_integer().map(|i| i as f64)))
-                                .collect()
+            let wedge_law = f.wedge_law.unwrap_or(WedgeLaw::Xia);
+            friction.wedge.law =
+                match (wedge_law, friction.wedge.law) {
+                    (WedgeLaw::Xia, FrictionLaw::Xia(mut x)) => {
+                        x.mu_static = w;
+                        x.mu_kinetic = w;
+                        FrictionLaw::Xia(x)
+                    }
+                    (WedgeLaw::Vampire, FrictionLaw::Xia(x)) => {
+                        FrictionLaw::Vampire(crate::friction::Vampire {
+                            mu: w,
+                            stick_stiffness: x.stick_stiffness,
+                            stick_damping: x.stick_damping,
                         })
-                        .unwrap_or_default();
-                    if v.len() != 2 || !(0.0..=1.0).contains(&v[0]) || !(0.0..=1.0).contains(&v[1])
-                    {
-                        return Err(inv(format!("friction.adapter: `{p}` is not a [static, kinetic] pair of coefficients in [0, 1]")));
                     }
-                    if v[0] < v[1] {
-                        return Err(inv(format!(
-                            "friction.adapter: static {} below kinetic {}",
-                            v[0], v[1]
-                        )));
-                    }
-                    adapter_pairs.push((v[0], v[1]));
+                    (other, _) => return Err(ScenarioError::Choice {
+                        file: file.to_path_buf(),
+                        field: "friction.wedge_law".into(),
+                        value: format!("{other:?}").to_lowercase(),
+                        expected:
+                            "xia or vampire over a friction file whose wedge_friction.law is xia"
+                                .into(),
+                    }),
+                };
+            if let Some(pairs) = f.adapter {
+                if pairs.is_empty() {
+                    return Err(ScenarioError::EmptyList {
+                        file: file.to_path_buf(),
+                        field: "friction.adapter".into(),
+                        expected: "at least one [static, kinetic] pair".into(),
+                    });
                 }
-                if adapter_pairs.is_empty() {
-                    return Err(inv(
-                        "friction.adapter: an empty list; give at least one [static, kinetic] pair"
-                            .into(),
-                    ));
+                adapter_pairs.clear();
+                for (i, [s, k]) in pairs.into_iter().enumerate() {
+                    let s = self.num(
+                        &format!("friction.adapter[{i}][0]"),
+                        s,
+                        "-",
+                        "a static coefficient in [0, 1]",
+                        coef,
+                    )?;
+                    let k = self.num(
+                        &format!("friction.adapter[{i}][1]"),
+                        k,
+                        "-",
+                        "a kinetic coefficient in [0, 1]",
+                        coef,
+                    )?;
+                    if s < k {
+                        return Err(self.range(
+                            &format!("friction.adapter[{i}][0]"),
+                            s,
+                            format!("a static coefficient not below the kinetic {k}"),
+                        ));
+                    }
+                    adapter_pairs.push((s, k));
                 }
             }
-            r.skip("adapter"); // read above
-            r.finish()?;
         }
         let b0 = params.get("wheelset.contact_semi_spacing").unwrap_or(0.75);
         let mut sections = Vec::new();
-        if let Some(list) = t.get("track").and_then(|v| v.as_array()) {
-            for (i, sec) in list.iter().enumerate() {
-                let tab = sec
-                    .as_table()
-                    .ok_or_else(|| inv(format!("track[{i}]: expected a table")))?;
-                let name = format!("track[{i}]");
-                let mut r = TableReader::new(file, &name, tab);
-                let kind = r.string_or("type", "")?;
-                let length = r.number("length_m", "m", "a length greater than zero", pos)?;
-                let sec = match kind.as_str() {
-                    "straight" => Section::Straight { length },
-                    "transition" | "curve" => {
-                        let radius = r.number(
-                            "radius_m",
-                            "m",
-                            "a radius of zero (straight) or more",
-                            |x| x >= 0.0,
-                        )?;
-                        let dir = r.string_or("direction", "left")?;
-                        let sign = match dir.as_str() {
-                            "left" => 1.0,
-                            "right" => -1.0,
-                            other => {
-                                return Err(inv(format!(
-                                    "{name}.direction: `{other}` is not left or right"
-                                )))
-                            }
-                        };
-                        let h = r.number_or(
-                            "superelevation_mm",
-                            0.0,
-                            "mm",
-                            "a superelevation of zero or more",
-                            |x| x >= 0.0,
-                        )? * 1e-3;
-                        let curvature = if radius > 0.0 { sign / radius } else { 0.0 };
-                        if kind == "curve" && radius == 0.0 {
-                            return Err(inv(format!(
-                                "{name}: a curve needs a radius greater than zero"
-                            )));
+        for (i, sec) in raw.track.unwrap_or_default().into_iter().enumerate() {
+            let name = format!("track[{i}]");
+            let kind = sec.kind.ok_or_else(|| ScenarioError::Missing {
+                file: file.to_path_buf(),
+                field: format!("{name}.type"),
+                expected: "straight, transition or curve".into(),
+            })?;
+            let length = self.req(
+                &format!("{name}.length_m"),
+                sec.length_m,
+                "m",
+                "a length greater than zero",
+                pos,
+            )?;
+            let given = [
+                ("radius_m", sec.radius_m.is_some()),
+                ("direction", sec.direction.is_some()),
+                ("superelevation_mm", sec.superelevation_mm.is_some()),
+            ];
+            let s = match kind {
+                SectionKind::Straight => {
+                    self.only(&name, "a straight section", &given, &[])?;
+                    Section::Straight { length }
+                }
+                SectionKind::Transition | SectionKind::Curve => {
+                    let radius = self.req(
+                        &format!("{name}.radius_m"),
+                        sec.radius_m,
+                        "m",
+                        "a radius of zero (straight) or more",
+                        |x| x >= 0.0,
+                    )?;
+                    let sign = match sec.direction.unwrap_or(Direction::Left) {
+                        Direction::Left => 1.0,
+                        Direction::Right => -1.0,
+                    };
+                    let h = self.opt(
+                        &format!("{name}.superelevation_mm"),
+                        sec.superelevation_mm,
+                        0.0,
+                        "mm",
+                        "a superelevation of zero or more",
+                        |x| x >= 0.0,
+                    )? * 1e-3;
+                    let curvature = if radius > 0.0 { sign / radius } else { 0.0 };
+                    if kind == SectionKind::Curve {
+                        if radius == 0.0 {
+                            return Err(self.range(
+                                &format!("{name}.radius_m"),
+                                radius,
+                                "a curve's radius greater than zero (m)".into(),
+                            ));
                         }
-                        if kind == "transition" {
-                            Section::Transition {
-                                length,
-                                curvature,
-                                superelevation: h,
-                            }
-                        } else {
-                            Section::Curve {
-                                length,
-                                curvature,
-                                superelevation: h,
-                            }
+                        Section::Curve {
+                            length,
+                            curvature,
+                            superelevation: h,
+                        }
+                    } else {
+                        Section::Transition {
+                            length,
+                            curvature,
+                            superelevation: h,
                         }
                     }
-                    other => {
-                        return Err(inv(format!(
-                            "{name}.type: `{other}` is not straight, transition or curve"
-                        )))
-                    }
-                };
-                r.finish()?;
-                sections.push(sec);
-            }
+                }
+            };
+            sections.push(s);
         }
         let track = Track::new(sections, b0);
-        let mut irregularities = Irregularities::default();
-        if let Some(ir) = t.get("irregularity").and_then(|v| v.as_table()) {
-            let mut r = TableReader::new(file, "irregularity", ir);
-            let kind = r.string_or("type", "none")?;
-            match kind.as_str() {
-                "none" => {}
-                "sinusoidal" => {
-                    let comp = r.string_or("component", "crosslevel")?;
-                    let component = match comp.as_str() {
-                        "alignment" => Component::Alignment,
-                        "crosslevel" => Component::CrossLevel,
-                        "vertical" => Component::Vertical,
-                        "gauge" => Component::Gauge,
-                        other => return Err(inv(format!("irregularity.component: `{other}` is not alignment, crosslevel, vertical or gauge"))),
-                    };
-                    irregularities.sinusoids.push(Sinusoid {
-                        component,
-                        amplitude: r.number(
-                            "amplitude_mm",
-                            "mm",
-                            "an amplitude of zero or more",
-                            |x| x >= 0.0,
-                        )? * 1e-3,
-                        wavelength: r.number(
-                            "wavelength_m",
-                            "m",
-                            "a wavelength greater than zero",
-                            pos,
-                        )?,
-                        start: r.number_or("start_m", 0.0, "m", "a distance", |_| true)?,
-                        cycles: r.number_or(
-                            "cycles",
-                            1.0,
-                            "-",
-                            "a number of wavelengths greater than zero",
-                            pos,
-                        )?,
-                    });
-                }
-                "fra" => {
-                    let class = r.number("class", "-", "an FRA track class 1 to 6", |x| {
-                        (1.0..=6.0).contains(&x) && x.fract() == 0.0
-                    })? as usize;
-                    let seed =
-                        r.number_or("seed", 1.0, "-", "a whole number of zero or more", |x| {
-                            x >= 0.0 && x.fract() == 0.0
-                        })? as u64;
-                    let start = r.number_or("start_m", 0.0, "m", "a distance", |_| true)?;
-                    let end = r.number_or(
-                        "end_m",
-                        start + distance + 20.0,
-                        "m",
-                        "a distance beyond start_m",
-                        |x| x > start,
-                    )?;
-                    irregularities = Irregularities::fra(class, seed, start, end);
-                }
-                "measured" => {
-                    let f = r.string_or("file", "")?;
-                    let path = base.join(&f);
-                    irregularities.measured =
-                        Some(Measured::read(&path).map_err(|e| inv(e.to_string()))?);
-                }
-                other => {
-                    return Err(inv(format!(
-                        "irregularity.type: `{other}` is not none, sinusoidal, fra or measured"
-                    )))
-                }
-            }
-            r.finish()?;
-        }
-        let mut rtol = 1e-3;
-        if let Some(it) = t.get("integrator").and_then(|v| v.as_table()) {
-            let mut r = TableReader::new(file, "integrator", it);
-            rtol = r.number_or("rtol", 1e-3, "-", "a tolerance in (0, 0.1]", |x| {
-                x > 0.0 && x <= 0.1
-            })?;
-            r.finish()?;
-        }
+        let irregularities = match raw.irregularity {
+            None => Irregularities::default(),
+            Some(ir) => self.irregularity(ir, distance, base)?,
+        };
+        let rtol = match raw.integrator {
+            None => 1e-3,
+            Some(it) => self.opt(
+                "integrator.rtol",
+                it.rtol,
+                1e-3,
+                "-",
+                "a tolerance in (0, 0.1]",
+                |x| x > 0.0 && x <= 0.1,
+            )?,
+        };
         // speeds at which `run` simulates every friction pair (default: speed_m_s alone)
-        let mut speeds = vec![speed];
-        if let Some(v) = t.get("speeds_m_s") {
-            let list = v
-                .as_array()
-                .ok_or_else(|| inv("speeds_m_s: expected a list of speeds (m/s)".into()))?;
-            speeds.clear();
-            for x in list {
-                match x.as_float().or(x.as_integer().map(|i| i as f64)) {
-                    Some(v) if v > 0.0 && v.is_finite() => speeds.push(v),
-                    _ => {
-                        return Err(inv(format!(
-                            "speeds_m_s: `{x}` is not a speed greater than zero (m/s)"
-                        )))
-                    }
-                }
+        let speeds = match raw.speeds_m_s {
+            None => vec![speed],
+            Some(list) if list.is_empty() => {
+                return Err(ScenarioError::EmptyList {
+                    file: file.to_path_buf(),
+                    field: "speeds_m_s".into(),
+                    expected: "at least one speed greater than zero (m/s)".into(),
+                })
             }
-            if speeds.is_empty() {
-                return Err(inv("speeds_m_s: expected at least one speed".into()));
-            }
-        }
+            Some(list) => list
+                .into_iter()
+                .enumerate()
+                .map(|(i, v)| {
+                    self.num(
+                        &format!("speeds_m_s[{i}]"),
+                        v,
+                        "m/s",
+                        "a speed greater than zero",
+                        pos,
+                    )
+                })
+                .collect::<Result<_, _>>()?,
+        };
         let mut stability = StabilitySettings::default();
-        if let Some(st) = t.get("stability").and_then(|v| v.as_table()) {
-            let mut r = TableReader::new(file, "stability", st);
+        if let Some(st) = raw.stability {
             let d = StabilitySettings::default();
-            stability.v_min = r.number_or(
-                "v_min_m_s",
+            let f = |k: &str| format!("stability.{k}");
+            stability.v_min = self.opt(
+                &f("v_min_m_s"),
+                st.v_min_m_s,
                 d.v_min,
                 "m/s",
                 "a speed greater than zero",
                 pos,
             )?;
-            stability.v_max = r.number_or(
-                "v_max_m_s",
+            let v_min = stability.v_min;
+            stability.v_max = self.opt(
+                &f("v_max_m_s"),
+                st.v_max_m_s,
                 d.v_max,
                 "m/s",
-                "a speed greater than v_min_m_s",
-                |x| x > stability.v_min,
+                &format!("a speed greater than v_min_m_s = {v_min}"),
+                |x| x > v_min,
             )?;
-            stability.v_step = r.number_or(
-                "v_step_m_s",
+            stability.v_step = self.opt(
+                &f("v_step_m_s"),
+                st.v_step_m_s,
                 d.v_step,
                 "m/s",
                 "a step greater than zero",
                 pos,
             )?;
-            stability.tolerance = r.number_or(
-                "tolerance_m_s",
+            stability.tolerance = self.opt(
+                &f("tolerance_m_s"),
+                st.tolerance_m_s,
                 d.tolerance,
                 "m/s",
                 "a tolerance greater than zero",
                 pos,
             )?;
             stability.hunting_amplitude = 1e-3
-                * r.number_or(
-                    "hunting_amplitude_mm",
+                * self.opt(
+                    &f("hunting_amplitude_mm"),
+                    st.hunting_amplitude_mm,
                     1e3 * d.hunting_amplitude,
                     "mm",
                     "an amplitude greater than zero",
                     pos,
                 )?;
-            stability.window =
-                r.number_or("window_m", d.window, "m", "a length greater than zero", pos)?;
-            stability.ramp_deceleration = r.number_or(
-                "ramp_deceleration_m_s2",
+            stability.window = self.opt(
+                &f("window_m"),
+                st.window_m,
+                d.window,
+                "m",
+                "a length greater than zero",
+                pos,
+            )?;
+            stability.ramp_deceleration = self.opt(
+                &f("ramp_deceleration_m_s2"),
+                st.ramp_deceleration_m_s2,
                 d.ramp_deceleration,
                 "m/s^2",
                 "a deceleration greater than zero",
                 pos,
             )?;
-            r.finish()?;
         }
         let mut contact = ContactSettings::default();
-        if let Some(c) = t.get("contact").and_then(|v| v.as_table()) {
-            let mut r = TableReader::new(file, "contact", c);
+        if let Some(c) = raw.contact {
             contact.gauge = 1e-3
-                * r.number_or(
-                    "gauge_mm",
+                * self.opt(
+                    "contact.gauge_mm",
+                    c.gauge_mm,
                     1435.0,
                     "mm",
                     "a gauge between 600 and 1700 mm",
                     |x| (600.0..=1700.0).contains(&x),
                 )?;
+            let gauge = contact.gauge;
             contact.flange_back = 1e-3
-                * r.number_or(
-                    "flange_back_mm",
+                * self.opt(
+                    "contact.flange_back_mm",
+                    c.flange_back_mm,
                     1360.0,
                     "mm",
                     "a back-to-back distance between 500 mm and the gauge",
-                    |x| x >= 500.0 && x < 1e3 * contact.gauge,
+                    |x| x >= 500.0 && x < 1e3 * gauge,
                 )?;
-            contact.rail = match r.string_or("rail", "uic60")?.as_str() {
-                "uic60" => RailChoice::Uic60Benchmark,
-                "uic60_true" => RailChoice::Uic60True,
-                other => {
-                    return Err(inv(format!(
-                        "contact.rail: `{other}` is not a shipped rail; expected `uic60` (inclined 1:40) or \
-                         `uic60_true` (upright)"
-                    )))
-                }
+            contact.rail = match c.rail.unwrap_or(RawRail::Uic60) {
+                RawRail::Uic60 => RailChoice::Uic60Benchmark,
+                RawRail::Uic60True => RailChoice::Uic60True,
             };
-            contact.rail_inclination = r.number_or(
-                "rail_inclination_1_in",
+            let n = self.opt(
+                "contact.rail_inclination_1_in",
+                c.rail_inclination_1_in,
                 f64::INFINITY,
                 "-",
                 "N of an inclination 1:N, N >= 5",
                 |x| x >= 5.0,
             )?;
-            contact.rail_inclination = if contact.rail_inclination.is_finite() {
-                (1.0 / contact.rail_inclination).atan()
-            } else {
-                0.0
-            };
+            contact.rail_inclination = if n.is_finite() { (1.0 / n).atan() } else { 0.0 };
             contact.yaw_max = 1e-3
-                * r.number_or("yaw_max_mrad", 0.0, "mrad", "a yaw of 0 to 200 mrad", |x| {
-                    (0.0..=200.0).contains(&x)
-                })?;
+                * self.opt(
+                    "contact.yaw_max_mrad",
+                    c.yaw_max_mrad,
+                    0.0,
+                    "mrad",
+                    "a yaw of 0 to 200 mrad",
+                    |x| (0.0..=200.0).contains(&x),
+                )?;
+            let yaw_max = contact.yaw_max;
             contact.yaw_step = 1e-3
-                * r.number_or(
-                    "yaw_step_mrad",
+                * self.opt(
+                    "contact.yaw_step_mrad",
+                    c.yaw_step_mrad,
                     1.0,
                     "mrad",
                     "a step above 0, at most 100 steps to yaw_max_mrad",
-                    |x| x > 0.0 && 1e-3 * x >= contact.yaw_max / 100.0,
+                    |x| x > 0.0 && 1e-3 * x >= yaw_max / 100.0,
                 )?;
-            r.finish()?;
         }
         Ok(Scenario {
             contact,
@@ -762,5 +1012,124 @@ impl Scenario {
             irregularities,
             rtol,
         })
+    }
+
+    fn irregularity(
+        &self,
+        ir: RawIrregularity,
+        distance: f64,
+        base: &Path,
+    ) -> Result<Irregularities, ScenarioError> {
+        let f = |k: &str| format!("irregularity.{k}");
+        let given = [
+            ("component", ir.component.is_some()),
+            ("amplitude_mm", ir.amplitude_mm.is_some()),
+            ("wavelength_m", ir.wavelength_m.is_some()),
+            ("start_m", ir.start_m.is_some()),
+            ("cycles", ir.cycles.is_some()),
+            ("class", ir.class.is_some()),
+            ("seed", ir.seed.is_some()),
+            ("end_m", ir.end_m.is_some()),
+            ("file", ir.file.is_some()),
+        ];
+        let mut out = Irregularities::default();
+        match ir.kind.unwrap_or(IrregularityKind::None) {
+            IrregularityKind::None => self.only("irregularity", "type = \"none\"", &given, &[])?,
+            IrregularityKind::Sinusoidal => {
+                self.only(
+                    "irregularity",
+                    "type = \"sinusoidal\"",
+                    &given,
+                    &[
+                        "component",
+                        "amplitude_mm",
+                        "wavelength_m",
+                        "start_m",
+                        "cycles",
+                    ],
+                )?;
+                let component = match ir.component.unwrap_or(RawComponent::Crosslevel) {
+                    RawComponent::Alignment => Component::Alignment,
+                    RawComponent::Crosslevel => Component::CrossLevel,
+                    RawComponent::Vertical => Component::Vertical,
+                    RawComponent::Gauge => Component::Gauge,
+                };
+                out.sinusoids.push(Sinusoid {
+                    component,
+                    amplitude: self.req(
+                        &f("amplitude_mm"),
+                        ir.amplitude_mm,
+                        "mm",
+                        "an amplitude of zero or more",
+                        |x| x >= 0.0,
+                    )? * 1e-3,
+                    wavelength: self.req(
+                        &f("wavelength_m"),
+                        ir.wavelength_m,
+                        "m",
+                        "a wavelength greater than zero",
+                        |x| x > 0.0,
+                    )?,
+                    start: self.opt(&f("start_m"), ir.start_m, 0.0, "m", "a distance", |_| true)?,
+                    cycles: self.opt(
+                        &f("cycles"),
+                        ir.cycles,
+                        1.0,
+                        "-",
+                        "a number of wavelengths greater than zero",
+                        |x| x > 0.0,
+                    )?,
+                });
+            }
+            IrregularityKind::Fra => {
+                self.only(
+                    "irregularity",
+                    "type = \"fra\"",
+                    &given,
+                    &["class", "seed", "start_m", "end_m"],
+                )?;
+                let class = self.req(
+                    &f("class"),
+                    ir.class,
+                    "-",
+                    "an FRA track class 1 to 6",
+                    |x| (1.0..=6.0).contains(&x) && x.fract() == 0.0,
+                )? as usize;
+                let seed = self.opt(
+                    &f("seed"),
+                    ir.seed,
+                    1.0,
+                    "-",
+                    "a whole number of zero or more",
+                    |x| x >= 0.0 && x.fract() == 0.0,
+                )? as u64;
+                let start =
+                    self.opt(&f("start_m"), ir.start_m, 0.0, "m", "a distance", |_| true)?;
+                let end = self.opt(
+                    &f("end_m"),
+                    ir.end_m,
+                    start + distance + 20.0,
+                    "m",
+                    &format!("a distance beyond start_m = {start}"),
+                    |x| x > start,
+                )?;
+                out = Irregularities::fra(class, seed, start, end);
+            }
+            IrregularityKind::Measured => {
+                self.only("irregularity", "type = \"measured\"", &given, &["file"])?;
+                let name = ir.file.ok_or_else(|| ScenarioError::Missing {
+                    file: self.file.to_path_buf(),
+                    field: f("file"),
+                    expected: "the path of a measured irregularity file (CSV)".into(),
+                })?;
+                out.measured = Some(Measured::read(&base.join(name)).map_err(|error| {
+                    ScenarioError::Irregularity {
+                        file: self.file.to_path_buf(),
+                        error,
+                    }
+                })?);
+            }
+        }
+        Ok(out)
     }
 }
