@@ -556,6 +556,9 @@ enum RawRail {
     Uic60True,
 }
 
+/// The longest stretch of FRA random irregularities (m): they are sampled every 0.05 m.
+pub const FRA_MAX_LENGTH: f64 = 50_000.0;
+
 /// The validation of the raw structs: errors name the file and the field.
 struct Check<'a> {
     file: &'a Path,
@@ -1113,6 +1116,17 @@ impl Check<'_> {
                     &format!("a distance beyond start_m = {start}"),
                     |x| x > start,
                 )?;
+                // sampled every 0.05 m from 1000 harmonics per component: bound the work (50 km: 1e6 samples)
+                if end - start > FRA_MAX_LENGTH {
+                    return Err(self.range(
+                        &f("end_m"),
+                        end,
+                        format!(
+                            "at most {FRA_MAX_LENGTH} m beyond start_m = {start} (m; without end_m: start_m + \
+                             distance_m + 20 m)"
+                        ),
+                    ));
+                }
                 out = Irregularities::fra(class, seed, start, end);
             }
             IrregularityKind::Measured => {

@@ -69,3 +69,446 @@ fn shipped_scenarios_parse_as_before() {
         }
     }
 }
+
+use proptest::prelude::*;
+use threepiece::scenario::ScenarioError;
+
+/// A valid scenario to edit: every table present.
+const BASE: &str = r#"
+case = "t"
+vehicle = "empty"
+speed_m_s = 20.0
+distance_m = 10.0
+[friction]
+adapter = [[0.4, 0.3]]
+wheel_rail = 0.3
+[[track]]
+type = "curve"
+length_m = 50.0
+radius_m = 500.0
+direction = "left"
+[irregularity]
+type = "sinusoidal"
+component = "alignment"
+amplitude_mm = 5.0
+wavelength_m = 20.0
+[integrator]
+rtol = 1e-3
+[stability]
+v_min_m_s = 16.0
+v_max_m_s = 34.0
+v_step_m_s = 2.0
+[contact]
+gauge_mm = 1435.0
+rail = "uic60"
+"#;
+
+fn parse(text: &str) -> Result<Scenario, ScenarioError> {
+    Scenario::from_toml_str(text, Path::new("bad.toml"), Path::new("."))
+}
+
+/// `BASE` with `from` replaced by `to` (which must change it).
+fn edit(from: &str, to: &str) -> String {
+    let t = BASE.replacen(from, to, 1);
+    assert_ne!(t, BASE, "the edit {from:?} changes nothing");
+    t
+}
+
+#[test]
+fn the_base_scenario_is_valid() {
+    let sc = parse(BASE).unwrap();
+    assert_eq!(sc.adapter_pairs, vec![(0.4, 0.3)]);
+    assert_eq!(sc.stability.v_max, 34.0);
+}
+
+/// The error of a bad text: its variant's name (as Debug prints it) and its message, which names the file.
+fn refused(text: &str) -> (String, String) {
+    let err = parse(text).expect_err(text);
+    let msg = err.to_string();
+    // a vehicle or friction file's own error names that file
+    assert!(
+        msg.contains("bad.toml") || matches!(err, ScenarioError::Param(_)),
+        "the message names the file: {msg}"
+    );
+    assert!(!msg.contains("panicked"), "{msg}");
+    let variant = format!("{err:?}");
+    let variant = variant.split([' ', '(', '{']).next().unwrap().to_string();
+    (variant, msg)
+}
+
+/// Every kind of bad input: the expected variant, and a message naming the field (and what was expected).
+#[test]
+fn bad_scenarios_get_typed_errors_naming_file_and_field() {
+    let cases: Vec<(String, &str, Vec<&str>)> = vec![
+        // unknown keys: at the top level and in every table
+        (edit("speed_m_s = 20.0", "speed_m_s = 20.0\nspeed = 3"), "Field", vec!["`speed`", "unknown field"]),
+        (edit("wheel_rail = 0.3", "wheel_rail = 0.3\nbrake = 1"), "Field", vec!["friction.brake", "unknown field"]),
+        (edit("radius_m = 500.0", "radius_m = 500.0\ncant = 1"), "Field", vec!["track[0].cant", "unknown field"]),
+        (edit("wavelength_m = 20.0", "wavelength_m = 20.0\nphase = 1"), "Field", vec!["irregularity.phase", "unknown field"]),
+        (edit("rtol = 1e-3", "rtol = 1e-3\natol = 1"), "Field", vec!["integrator.atol", "unknown field"]),
+        (edit("v_step_m_s = 2.0", "v_step_m_s = 2.0\nv_stop = 1"), "Field", vec!["stability.v_stop", "unknown field"]),
+        (edit("gauge_mm = 1435.0", "gauge_mm = 1435.0\nwheel = \"s1002\""), "Field", vec!["contact.wheel", "unknown field"]),
+        // wrong types
+        (edit("speed_m_s = 20.0", "speed_m_s = \"fast\""), "Field", vec!["`speed_m_s`", "expected f64"]),
+        (edit("v_step_m_s = 2.0", "v_step_m_s = \"2\""), "Field", vec!["stability.v_step_m_s", "string"]),
+        (edit("case = \"t\"", "case = 4.1"), "Field", vec!["`case`", "expected a string"]),
+        (edit("length_m = 50.0", "length_m = true"), "Field", vec!["track[0].length_m"]),
+        (edit("adapter = [[0.4, 0.3]]", "adapter = [[0.4]]"), "Field", vec!["friction.adapter", "length 2"]),
+        (edit("adapter = [[0.4, 0.3]]", "adapter = 0.4"), "Field", vec!["friction.adapter"]),
+        (edit("[stability]", "stability = 3\n[stab]"), "Field", vec!["stab"]),
+        // `vehicle = 5` is no vehicle: the message lists the built-in ones
+        (edit("vehicle = \"empty\"", "vehicle = 5"), "Field", vec!["`vehicle`", "loaded", "empty-1067", "parameter file"]),
+        // bad choices: the message lists the allowed values
+        (edit("rail = \"uic60\"", "rail = \"ri60\""), "Field", vec!["contact.rail", "`uic60`", "`uic60_true`"]),
+        (edit("type = \"sinusoidal\"", "type = \"random\""), "Field", vec!["irregularity.type", "`none`", "`sinusoidal`", "`fra`", "`measured`"]),
+        (edit("component = \"alignment\"", "component = \"twist\""), "Field", vec!["irregularity.component", "`crosslevel`", "`gauge`"]),
+        (edit("type = \"curve\"", "type = \"spiral\""), "Field", vec!["track[0].type", "`straight`", "`transition`"]),
+        (edit("direction = \"left\"", "direction = \"up\""), "Field", vec!["track[0].direction", "`left`", "`right`"]),
+        (edit("wheel_rail = 0.3", "wheel_rail = 0.3\nwedge_law = \"coulomb\""), "Field", vec!["friction.wedge_law", "`xia`", "`vampire`"]),
+        // empty lists
+        (edit("adapter = [[0.4, 0.3]]", "adapter = []"), "EmptyList", vec!["friction.adapter", "at least one"]),
+        (edit("distance_m = 10.0", "distance_m = 10.0\nspeeds_m_s = []"), "EmptyList", vec!["speeds_m_s"]),
+        // numbers out of range, not finite
+        (edit("distance_m = 10.0", "distance_m = -1"), "OutOfRange", vec!["distance_m", "-1", "greater than zero"]),
+        (edit("speed_m_s = 20.0", "speed_m_s = nan"), "OutOfRange", vec!["speed_m_s", "NaN"]),
+        (edit("speed_m_s = 20.0", "speed_m_s = inf"), "OutOfRange", vec!["speed_m_s", "inf"]),
+        (edit("rtol = 1e-3", "rtol = 0"), "OutOfRange", vec!["integrator.rtol", "(0, 0.1]"]),
+        (edit("v_max_m_s = 34.0", "v_max_m_s = 10.0"), "OutOfRange", vec!["stability.v_max_m_s", "v_min_m_s = 16"]),
+        (edit("gauge_mm = 1435.0", "gauge_mm = 1e300"), "OutOfRange", vec!["contact.gauge_mm", "600 and 1700"]),
+        (edit("adapter = [[0.4, 0.3]]", "adapter = [[0.2, 0.3]]"), "OutOfRange", vec!["friction.adapter[0][0]", "kinetic 0.3"]),
+        (edit("adapter = [[0.4, 0.3]]", "adapter = [[0.4, 0.3], [0.5, 1.5]]"), "OutOfRange", vec!["friction.adapter[1][1]", "[0, 1]"]),
+        (edit("distance_m = 10.0", "distance_m = 10.0\nspeeds_m_s = [20.0, -3.0]"), "OutOfRange", vec!["speeds_m_s[1]"]),
+        (edit("radius_m = 500.0", "radius_m = 0.0"), "OutOfRange", vec!["track[0].radius_m", "curve"]),
+        (edit("amplitude_mm = 5.0", "amplitude_mm = -inf"), "OutOfRange", vec!["irregularity.amplitude_mm"]),
+        (
+            edit("type = \"sinusoidal\"\ncomponent = \"alignment\"\namplitude_mm = 5.0\nwavelength_m = 20.0", "type = \"fra\"\nclass = 5\nend_m = 1e12"),
+            "OutOfRange",
+            vec!["irregularity.end_m", "at most"],
+        ),
+        // missing required fields
+        (edit("speed_m_s = 20.0", ""), "Missing", vec!["speed_m_s"]),
+        (edit("length_m = 50.0", ""), "Missing", vec!["track[0].length_m"]),
+        (edit("type = \"curve\"", ""), "Missing", vec!["track[0].type"]),
+        // a field of another kind
+        (edit("type = \"curve\"", "type = \"straight\""), "NotForKind", vec!["track[0].radius_m", "straight"]),
+        (edit("type = \"sinusoidal\"", "type = \"none\""), "NotForKind", vec!["irregularity.component", "none"]),
+        // files the scenario names
+        (edit("vehicle = \"empty\"", "vehicle = \"no/such/wagon.toml\""), "Param", vec!["no/such/wagon.toml"]),
+        (edit("wheel_rail = 0.3", "wheel_rail = 0.3\nfile = \"no_such_friction.toml\""), "Param", vec!["no_such_friction.toml"]),
+        // malformed TOML
+        (edit("[contact]", "[contact"), "Syntax", vec!["not valid TOML", "line"]),
+        (edit("speed_m_s = 20.0", "speed_m_s = 20.0\nspeed_m_s = 21.0"), "Syntax", vec!["duplicate"]),
+    ];
+    for (text, variant, words) in cases {
+        let (v, msg) = refused(&text);
+        assert_eq!(v, variant, "{msg}");
+        for w in words {
+            assert!(msg.contains(w), "`{w}` not in: {msg}");
+        }
+    }
+}
+
+/// The `Param` variant wraps the vehicle file's own error (for `vehicle = "no/such/wagon.toml"`).
+#[test]
+fn a_missing_vehicle_file_is_a_param_error() {
+    let err = parse(&edit(
+        "vehicle = \"empty\"",
+        "vehicle = \"no/such/wagon.toml\"",
+    ))
+    .unwrap_err();
+    assert!(matches!(
+        err,
+        ScenarioError::Param(threepiece::params::ParamError::Io { .. })
+    ));
+}
+
+/// One TOML value, valid or not for any key: numbers (finite, huge, negative, NaN, infinite), texts (the choices and
+/// others), booleans, lists and tables.
+fn value() -> impl Strategy<Value = String> {
+    let number = prop_oneof![
+        (-100.0f64..100.0).prop_map(|x| format!("{x:e}")),
+        (-10i64..40).prop_map(|i| i.to_string()),
+        prop::sample::select(vec![
+            "nan",
+            "inf",
+            "-inf",
+            "+inf",
+            "0",
+            "-0.0",
+            "1e308",
+            "-1e308",
+            "1e-320",
+            "9223372036854775807",
+            "-9223372036854775808",
+            "1e6",
+            "1e12",
+            "5e4",
+        ])
+        .prop_map(str::to_string),
+    ];
+    let text = prop::sample::select(vec![
+        "\"loaded\"",
+        "\"empty\"",
+        "\"empty-1067\"",
+        "\"straight\"",
+        "\"curve\"",
+        "\"transition\"",
+        "\"left\"",
+        "\"right\"",
+        "\"none\"",
+        "\"sinusoidal\"",
+        "\"fra\"",
+        "\"measured\"",
+        "\"alignment\"",
+        "\"crosslevel\"",
+        "\"gauge\"",
+        "\"uic60\"",
+        "\"uic60_true\"",
+        "\"xia\"",
+        "\"vampire\"",
+        "\"\"",
+        "\"x\"",
+        "true",
+    ])
+    .prop_map(str::to_string);
+    let leaf = prop_oneof![4 => number, 2 => text];
+    leaf.prop_recursive(2, 8, 4, |inner| {
+        prop_oneof![
+            prop::collection::vec(inner.clone(), 0..4).prop_map(|v| format!("[{}]", v.join(", "))),
+            prop::collection::vec(inner, 0..3).prop_map(|v| {
+                let kv: Vec<String> = v
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| format!("k{i} = {x}"))
+                    .collect();
+                format!("{{ {} }}", kv.join(", "))
+            }),
+        ]
+    })
+}
+
+/// Keys of the scenario format by table ("" the top level, "track" the `[[track]]` sections), and a few others.
+const KEYS: &[(&str, &[&str])] = &[
+    (
+        "",
+        &[
+            "case",
+            "description",
+            "vehicle",
+            "speed_m_s",
+            "speeds_m_s",
+            "distance_m",
+            "output_interval_m",
+            "bogus",
+        ],
+    ),
+    (
+        "friction",
+        &["adapter", "wedge", "wedge_law", "wheel_rail", "bogus"],
+    ),
+    (
+        "track",
+        &[
+            "type",
+            "length_m",
+            "radius_m",
+            "direction",
+            "superelevation_mm",
+            "bogus",
+        ],
+    ),
+    (
+        "irregularity",
+        &[
+            "type",
+            "component",
+            "amplitude_mm",
+            "wavelength_m",
+            "start_m",
+            "cycles",
+            "class",
+            "seed",
+            "end_m",
+            "bogus",
+        ],
+    ),
+    ("integrator", &["rtol", "bogus"]),
+    (
+        "stability",
+        &[
+            "v_min_m_s",
+            "v_max_m_s",
+            "v_step_m_s",
+            "tolerance_m_s",
+            "hunting_amplitude_mm",
+            "window_m",
+            "ramp_deceleration_m_s2",
+        ],
+    ),
+    (
+        "contact",
+        &[
+            "gauge_mm",
+            "flange_back_mm",
+            "rail",
+            "rail_inclination_1_in",
+            "yaw_max_mrad",
+            "yaw_step_mrad",
+        ],
+    ),
+    ("bogus", &["x"]),
+];
+
+/// A scenario text: per table a random choice of its keys with random values (a realistic value half the time).
+fn scenario_text() -> impl Strategy<Value = String> {
+    let table = |i: usize| {
+        let (name, keys) = KEYS[i];
+        (
+            any::<bool>(),
+            prop::collection::vec(
+                (prop::sample::select(keys.to_vec()), value()),
+                0..keys.len() + 1,
+            ),
+        )
+            .prop_map(move |(present, kv)| {
+                if !present && !name.is_empty() {
+                    return String::new();
+                }
+                let mut seen = std::collections::BTreeSet::new();
+                let body: Vec<String> = kv
+                    .into_iter()
+                    .filter(|(k, _)| seen.insert(*k))
+                    .map(|(k, v)| format!("{k} = {v}\n"))
+                    .collect();
+                let head = match name {
+                    "" => String::new(),
+                    "track" => "[[track]]\n".into(),
+                    n => format!("[{n}]\n"),
+                };
+                format!("{head}{}", body.concat())
+            })
+    };
+    let parts: Vec<_> = (0..KEYS.len()).map(table).collect();
+    (parts, any::<bool>()).prop_map(|(parts, base)| {
+        // half the texts start from the valid base scenario, so that the checks past the parsing are reached
+        let head = if base {
+            "speed_m_s = 20.0\ndistance_m = 10.0\n"
+        } else {
+            ""
+        };
+        let mut top = parts[0].clone();
+        if base {
+            for k in ["speed_m_s", "distance_m"] {
+                top = top
+                    .lines()
+                    .filter(|l| !l.starts_with(&format!("{k} =")))
+                    .map(|l| format!("{l}\n"))
+                    .collect();
+            }
+        }
+        format!("{head}{top}{}", parts[1..].concat())
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(512))]
+
+    /// Any text: a scenario or an error naming the file, never a panic (the test harness reports a panic as a failure).
+    #[test]
+    fn any_scenario_text_gives_a_scenario_or_an_error(text in scenario_text()) {
+        match parse(&text) {
+            Ok(sc) => {
+                prop_assert!(sc.speed.is_finite() && sc.speed > 0.0 && sc.distance.is_finite() && sc.distance > 0.0);
+                prop_assert!(!sc.adapter_pairs.is_empty() && !sc.speeds.is_empty());
+                prop_assert!(sc.rtol > 0.0 && sc.rtol <= 0.1);
+            }
+            Err(e) => prop_assert!(e.to_string().contains("bad.toml"), "{}", e),
+        }
+    }
+}
+
+/// Runs the binary with `args`; its exit code, or a failure if it runs for more than 30 s.
+fn run_bin(args: &[String]) -> Result<i32, String> {
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_threepiece"))
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .map_err(|e| e.to_string())?;
+    let t = std::time::Instant::now();
+    loop {
+        if let Some(st) = child.try_wait().map_err(|e| e.to_string())? {
+            let mut err = String::new();
+            use std::io::Read;
+            child.stderr.take().unwrap().read_to_string(&mut err).ok();
+            return match st.code() {
+                Some(c) if c <= 2 && !err.contains("panicked") => Ok(c),
+                c => Err(format!("{args:?}: exit {c:?}: {err}")),
+            };
+        }
+        if t.elapsed().as_secs() > 30 {
+            child.kill().ok();
+            child.wait().ok();
+            return Err(format!("{args:?}: still running after 30 s"));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+/// A number on the command line: small (the valid ones run quickly), special or no number.
+fn cli_number(lo: f64, hi: f64) -> impl Strategy<Value = String> {
+    prop_oneof![
+        3 => (lo..hi).prop_map(|x| format!("{x}")),
+        1 => prop::sample::select(vec!["nan", "inf", "-inf", "0", "-0", "-1", "1e308", "-1e-300", "abc", ""])
+            .prop_map(str::to_string),
+    ]
+}
+
+/// A command with random numbers: `run` (a short distance), `eigen` (a speed) or `conicity` (amplitudes).
+fn cli_args() -> impl Strategy<Value = Vec<String>> {
+    let out = std::env::temp_dir().join(format!("threepiece-scen-prop-{}", std::process::id()));
+    let out = out.display().to_string();
+    prop_oneof![
+        (cli_number(-1.0, 3.0), cli_number(-0.05, 0.12)).prop_map(move |(d, r)| {
+            vec![
+                "run".into(),
+                "4.1".into(),
+                format!("--distance-m={d}"),
+                format!("--rtol={r}"),
+                "--out".into(),
+                out.clone(),
+            ]
+        }),
+        cli_number(-50.0, 250.0).prop_map(|s| vec![
+            "eigen".into(),
+            "4.1".into(),
+            format!("--speed={s}")
+        ]),
+        (
+            cli_number(-1.0, 8.0),
+            cli_number(-0.5, 2.0),
+            cli_number(-1.0, 9.0)
+        )
+            .prop_map(|(a, b, c)| {
+                vec![
+                    "conicity".into(),
+                    "--wheel".into(),
+                    "s1002".into(),
+                    "--rail".into(),
+                    "uic60".into(),
+                    format!("--amplitudes-mm={a}:{b}:{c}"),
+                ]
+            }),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(40))]
+
+    /// The CLI with random numbers: exit 0 (ran), 1 (refused) or 2 (usage), never a panic (101) or a hang.
+    #[test]
+    fn cli_numbers_give_a_result_or_an_error(args in cli_args()) {
+        let code = run_bin(&args);
+        prop_assert!(code.is_ok(), "{}", code.unwrap_err());
+    }
+}
