@@ -38,6 +38,14 @@ pub enum ParamError {
         unit: &'static str,
         found: String,
     },
+    /// a value of the wrong type or a choice that is not one of the allowed values (toml's message: line,
+    /// column, the line, what was found and what was expected)
+    #[error("{file}: field `{field}`: {message}")]
+    Field {
+        file: PathBuf,
+        field: String,
+        message: String,
+    },
     #[error("{file}: field `{field}` = {value} is not physical: expected {expected}")]
     OutOfRange {
         file: PathBuf,
@@ -100,15 +108,6 @@ pub fn read_file(path: &Path) -> Result<String, ParamError> {
     })
 }
 
-/// Parses TOML text into a table; `file` names it in the error.
-pub(crate) fn parse_table(text: &str, file: &Path) -> Result<toml::Table, ParamError> {
-    text.parse()
-        .map_err(|e: toml::de::Error| ParamError::Syntax {
-            file: file.to_path_buf(),
-            message: e.to_string(),
-        })
-}
-
 /// The dotted path (`stability.v_step_m_s`, `track[2].radius_m`) of the key or value of `text` at byte `pos`: the
 /// innermost key or value whose span holds it. Empty when none does (or `text` is no TOML).
 pub(crate) fn key_path_at(text: &str, pos: usize) -> String {
@@ -152,23 +151,49 @@ pub(crate) fn key_path_at(text: &str, pos: usize) -> String {
     best.map(|b| b.1).unwrap_or_default()
 }
 
-/// A typed deserialisation of a TOML text (`T`, with `deny_unknown_fields` and the choices as enums), or: Err(None)
-/// for text that is no TOML at all (the caller's syntax error, `message`), Err(Some(field)) for a field of the wrong
-/// type, an unknown key or a bad choice, `field` the dotted path of the key at the error (empty for the top level).
-/// `message` is toml's own (line, column, the line and what was expected).
-pub(crate) fn deserialize<T: serde::de::DeserializeOwned>(
-    text: &str,
-) -> Result<T, (Option<String>, String)> {
+/// Why a typed deserialisation of a TOML text failed.
+pub(crate) struct TomlFailure {
+    /// None for text that is no TOML at all; else the dotted path of the key at the error (empty for the top level)
+    pub field: Option<String>,
+    /// toml's message: line, column, the line and what was expected
+    pub message: String,
+    /// the bare message (`unknown field ...`, `invalid type: ...`), without the place
+    pub detail: String,
+}
+
+impl TomlFailure {
+    /// For an unknown key: serde's list of the keys the table takes.
+    pub fn unknown_key(&self) -> Option<String> {
+        self.detail.strip_prefix("unknown field ").map(|rest| {
+            match rest.split_once(", expected ") {
+                Some((_, known)) => known.trim_start_matches("one of ").to_string(),
+                None => String::new(),
+            }
+        })
+    }
+}
+
+/// A typed deserialisation of a TOML text (`T`, with `deny_unknown_fields` and the choices as enums).
+pub(crate) fn deserialize<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, TomlFailure> {
     toml::from_str::<T>(text).map_err(|e| {
         let message = e.to_string().trim_end().to_string();
+        let detail = e.message().to_string();
         if text.parse::<toml::Table>().is_err() {
-            return (None, message);
+            return TomlFailure {
+                field: None,
+                message,
+                detail,
+            };
         }
         let field = e
             .span()
             .map(|s| key_path_at(text, s.start))
             .unwrap_or_default();
-        (Some(field), message)
+        TomlFailure {
+            field: Some(field),
+            message,
+            detail,
+        }
     })
 }
 
@@ -196,10 +221,10 @@ pub fn parse_values(text: &str, file: &Path, infos: &[ParamInfo]) -> Result<Vec<
         known: known_in(&field),
         field,
     };
-    let table: RawValues = deserialize(text).map_err(|(field, message)| match field {
+    let table: RawValues = deserialize(text).map_err(|f| match f.field {
         None => ParamError::Syntax {
             file: file.to_path_buf(),
-            message,
+            message: f.message,
         },
         Some(field) => match infos.iter().find(|i| i.name == field) {
             // a known parameter that is not a number
@@ -207,13 +232,13 @@ pub fn parse_values(text: &str, file: &Path, infos: &[ParamInfo]) -> Result<Vec<
                 file: file.to_path_buf(),
                 field,
                 unit: info.unit,
-                found: message,
+                found: f.message,
             },
             // a value where a section's table belongs, or a key in no section
             None if !field.is_empty() => unknown(field),
             None => ParamError::Syntax {
                 file: file.to_path_buf(),
-                message,
+                message: f.message,
             },
         },
     })?;

@@ -373,22 +373,21 @@ impl Scenario {
     }
 
     pub fn from_toml_str(text: &str, file: &Path, base: &Path) -> Result<Scenario, ScenarioError> {
-        let raw: RawScenario =
-            crate::params::deserialize(text).map_err(|(field, message)| match field {
-                None => ScenarioError::Syntax {
-                    file: file.to_path_buf(),
-                    message,
+        let raw: RawScenario = crate::params::deserialize(text).map_err(|f| match f.field {
+            None => ScenarioError::Syntax {
+                file: file.to_path_buf(),
+                message: f.message,
+            },
+            Some(field) => ScenarioError::Field {
+                file: file.to_path_buf(),
+                field: if field.is_empty() {
+                    "(top level)".into()
+                } else {
+                    field
                 },
-                Some(field) => ScenarioError::Field {
-                    file: file.to_path_buf(),
-                    field: if field.is_empty() {
-                        "(top level)".into()
-                    } else {
-                        field
-                    },
-                    message,
-                },
-            })?;
+                message: f.message,
+            },
+        })?;
         Check { file }.scenario(raw, file, base)
     }
 }

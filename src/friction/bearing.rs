@@ -20,9 +20,7 @@
 //!
 //! Forces are in the sense of the element displacement (bolster point - car body point), as for every element.
 
-use super::{split_law, ElementJac, FrictionLaw, Mode, TableReader, Vec2};
-use crate::params::ParamError;
-use std::path::Path;
+use super::{ElementJac, FrictionLaw, Mode, Vec2};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bowl {
@@ -90,16 +88,6 @@ impl Bowl {
             Some(l) => l.initial_state(Vec2::new(self.radius * psi, 0.0)),
             None => Vec2::zeros(),
         }
-    }
-
-    pub(crate) fn read(file: &Path, t: &toml::Table) -> Result<Bowl, ParamError> {
-        let (law, geo) = split_law(file, "bowl_friction", t, &["radius"], true)?;
-        let mut r = TableReader::new(file, "bowl_friction", &geo);
-        let radius = r.number("radius", "m", "a friction radius greater than zero", |x| {
-            x > 0.0
-        })?;
-        r.finish()?;
-        Ok(Bowl { law, radius })
     }
 }
 
@@ -189,35 +177,5 @@ impl SideBearer {
             Some(l) => l.initial_state(Vec2::new(dx, dy)),
             None => Vec2::zeros(),
         }
-    }
-
-    pub(crate) fn read(file: &Path, t: &toml::Table) -> Result<SideBearer, ParamError> {
-        let (law, geo) = split_law(
-            file,
-            "side_bearer_friction",
-            t,
-            &["kind", "gap", "gap_stiffness"],
-            true,
-        )?;
-        let mut r = TableReader::new(file, "side_bearer_friction", &geo);
-        let kind = match r.string_or("kind", "constant_contact")?.as_str() {
-            "constant_contact" => SideBearerKind::ConstantContact,
-            "gapped" => SideBearerKind::Gapped {
-                gap: r.number("gap", "m", "a clearance of zero or more", |x| x >= 0.0)?,
-                stiffness: r.number("gap_stiffness", "N/m", "a value greater than zero", |x| {
-                    x > 0.0
-                })?,
-            },
-            other => {
-                return Err(ParamError::NotANumber {
-                    file: file.to_path_buf(),
-                    field: "side_bearer_friction.kind".into(),
-                    unit: "one of \"constant_contact\", \"gapped\"",
-                    found: format!("\"{other}\""),
-                })
-            }
-        };
-        r.finish()?;
-        Ok(SideBearer { kind, law })
     }
 }

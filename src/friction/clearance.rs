@@ -4,9 +4,7 @@
 //! side frame (components dx, dy of the adapter element), each direction on its own (a rectangular free-play box),
 //! in parallel with the friction element.
 
-use super::{Mat2, TableReader, Vec2};
-use crate::params::ParamError;
-use std::path::Path;
+use super::{Mat2, Vec2};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Clearance {
@@ -55,24 +53,5 @@ impl Clearance {
             }
         }
         e
-    }
-
-    pub(crate) fn read(file: &Path, t: &toml::Table) -> Result<Clearance, ParamError> {
-        let mut r = TableReader::new(file, "adapter_clearance", t);
-        let nonneg = |x: f64| x >= 0.0;
-        let c = Clearance {
-            long: r.number("long", "m", "a clearance of zero or more", nonneg)?,
-            lat: r.number("lat", "m", "a clearance of zero or more", nonneg)?,
-            stop_stiffness: r.number("stop_stiffness", "N/m", "a value of zero or more", nonneg)?,
-            stop_damping: r.number_or(
-                "stop_damping",
-                0.0,
-                "N s/m",
-                "a value of zero or more",
-                nonneg,
-            )?,
-        };
-        r.finish()?;
-        Ok(c)
     }
 }

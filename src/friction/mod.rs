@@ -14,6 +14,7 @@
 
 mod bearing;
 mod clearance;
+mod file;
 mod kolsch;
 mod wedge;
 mod xia;
@@ -26,7 +27,7 @@ pub use xia::{Vampire, Xia};
 
 use crate::params::ParamError;
 use nalgebra::{Matrix2, Vector2};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 pub type Vec2 = Vector2<f64>;
 pub type Mat2 = Matrix2<f64>;
@@ -171,129 +172,6 @@ pub(crate) fn unit(x: Vec2) -> (Vec2, f64) {
     }
 }
 
-/// Reads the numbers of a TOML table one field at a time, with errors that name the file and `section.key`,
-/// and refuses fields nobody asked for.
-pub struct TableReader<'a> {
-    file: PathBuf,
-    section: String,
-    table: &'a toml::Table,
-    used: Vec<String>,
-}
-
-impl<'a> TableReader<'a> {
-    pub fn new(file: &Path, section: &str, table: &'a toml::Table) -> Self {
-        TableReader {
-            file: file.to_path_buf(),
-            section: section.to_string(),
-            table,
-            used: Vec::new(),
-        }
-    }
-
-    fn field(&self, key: &str) -> String {
-        format!("{}.{}", self.section, key)
-    }
-
-    /// A number field; `expected` says what it must satisfy, `ok` checks it.
-    pub fn number(
-        &mut self,
-        key: &str,
-        unit: &'static str,
-        expected: &str,
-        ok: impl Fn(f64) -> bool,
-    ) -> Result<f64, ParamError> {
-        self.used.push(key.to_string());
-        let v = self.table.get(key).ok_or_else(|| ParamError::Missing {
-            file: self.file.clone(),
-            field: self.field(key),
-            unit,
-            description: "",
-        })?;
-        let x = match v {
-            toml::Value::Float(x) => *x,
-            toml::Value::Integer(i) => *i as f64,
-            other => {
-                return Err(ParamError::NotANumber {
-                    file: self.file.clone(),
-                    field: self.field(key),
-                    unit,
-                    found: other.to_string(),
-                })
-            }
-        };
-        if !x.is_finite() || !ok(x) {
-            return Err(ParamError::OutOfRange {
-                file: self.file.clone(),
-                field: self.field(key),
-                value: x,
-                expected: format!("{expected} ({unit})"),
-            });
-        }
-        Ok(x)
-    }
-
-    /// A number with a default when the field is absent.
-    pub fn number_or(
-        &mut self,
-        key: &str,
-        default: f64,
-        unit: &'static str,
-        expected: &str,
-        ok: impl Fn(f64) -> bool,
-    ) -> Result<f64, ParamError> {
-        if self.table.contains_key(key) {
-            self.number(key, unit, expected, ok)
-        } else {
-            self.used.push(key.to_string());
-            Ok(default)
-        }
-    }
-
-    /// A string field with a default.
-    pub fn string_or(&mut self, key: &str, default: &str) -> Result<String, ParamError> {
-        self.used.push(key.to_string());
-        match self.table.get(key) {
-            None => Ok(default.to_string()),
-            Some(toml::Value::String(s)) => Ok(s.clone()),
-            Some(other) => Err(ParamError::NotANumber {
-                file: self.file.clone(),
-                field: self.field(key),
-                unit: "text",
-                found: other.to_string(),
-            }),
-        }
-    }
-
-    /// Marks `key` as read (a field its caller parses itself).
-    pub fn skip(&mut self, key: &str) {
-        self.used.push(key.to_string());
-    }
-
-    /// An error on field `key` with the expectation `expected`.
-    pub fn error(&self, key: &str, value: f64, expected: &str) -> ParamError {
-        ParamError::OutOfRange {
-            file: self.file.clone(),
-            field: self.field(key),
-            value,
-            expected: expected.to_string(),
-        }
-    }
-
-    /// Fails on any field of the table that was not read.
-    pub fn finish(self) -> Result<(), ParamError> {
-        for k in self.table.keys() {
-            if !self.used.iter().any(|u| u == k) {
-                return Err(ParamError::Unknown {
-                    file: self.file.clone(),
-                    field: self.field(k),
-                    known: self.used.join(", "),
-                });
-            }
-        }
-        Ok(())
-    }
-}
-
 /// Friction parameters of a wagon: the adapter law, its clearances, the wedges, the centre bowls and the side
 /// bearers (TOML tables `[adapter_friction]`, `[adapter_clearance]`, `[wedge_friction]`, `[bowl_friction]`,
 /// `[side_bearer_friction]`).
@@ -309,175 +187,10 @@ pub struct FrictionParams {
 /// The built-in friction parameters (`params/friction.toml`): adapters 0.4/0.3 (paper section 4.1).
 pub const BUILTIN_FRICTION: &str = include_str!("../../params/friction.toml");
 
-fn coefficient(r: &mut TableReader, key: &str) -> Result<f64, ParamError> {
-    r.number(key, "-", "a friction coefficient in [0, 1]", |x| {
-        (0.0..=1.0).contains(&x)
-    })
-}
-
-/// The stick spring's stiffness (required) and damping (default 0) of the xia and vampire laws.
-fn stick(r: &mut TableReader) -> Result<(f64, f64), ParamError> {
-    let k = r.number("stick_stiffness", "N/m", "a value greater than zero", |x| {
-        x > 0.0
-    })?;
-    let c = r.number_or(
-        "stick_damping",
-        0.0,
-        "N s/m",
-        "a value of zero or more",
-        |x| x >= 0.0,
-    )?;
-    Ok((k, c))
-}
-
-/// Reads a friction law from a table: `law = "xia" | "vampire" | "kolsch"` and its fields.
-pub fn read_law(file: &Path, section: &str, t: &toml::Table) -> Result<FrictionLaw, ParamError> {
-    let mut r = TableReader::new(file, section, t);
-    let law = r.string_or("law", "xia")?;
-    let positive = |x: f64| x > 0.0;
-    let nonneg = |x: f64| x >= 0.0;
-    let out = match law.as_str() {
-        "xia" => {
-            let mu_static = coefficient(&mut r, "mu_static")?;
-            let mu_kinetic = coefficient(&mut r, "mu_kinetic")?;
-            if mu_static < mu_kinetic {
-                return Err(r.error(
-                    "mu_static",
-                    mu_static,
-                    &format!(
-                        "at least mu_kinetic = {mu_kinetic}: static friction is not below kinetic"
-                    ),
-                ));
-            }
-            let (stick_stiffness, stick_damping) = stick(&mut r)?;
-            FrictionLaw::Xia(Xia {
-                mu_static,
-                mu_kinetic,
-                stick_stiffness,
-                stick_damping,
-                dv_r: r.number("dv_r", "m/s", "a value greater than zero", positive)?,
-                slip_needs_load: match r.string_or("slip_test", "velocity")?.as_str() {
-                    "velocity" => false,
-                    "velocity_and_load" => true,
-                    other => {
-                        return Err(ParamError::NotANumber {
-                            file: file.to_path_buf(),
-                            field: format!("{section}.slip_test"),
-                            unit: "one of \"velocity\" (eq. 9), \"velocity_and_load\" (with the elastic guard)",
-                            found: format!("\"{other}\""),
-                        })
-                    }
-                },
-            })
-        }
-        "vampire" => {
-            let mu = coefficient(&mut r, "mu")?;
-            let (stick_stiffness, stick_damping) = stick(&mut r)?;
-            FrictionLaw::Vampire(Vampire {
-                mu,
-                stick_stiffness,
-                stick_damping,
-            })
-        }
-        "kolsch" => FrictionLaw::Kolsch(Kolsch {
-            mu_static: coefficient(&mut r, "mu_static")?,
-            k0: r.number("k0", "N/m", "a value of zero or more", nonneg)?,
-            k1: r.number("k1", "N/m", "a value greater than zero", positive)?,
-            exponent: r.number("exponent", "-", "a value of at least 1", |x| x >= 1.0)?,
-        }),
-        other => {
-            return Err(ParamError::NotANumber {
-                file: file.to_path_buf(),
-                field: format!("{section}.law"),
-                unit: "one of \"xia\", \"vampire\", \"kolsch\"",
-                found: format!("\"{other}\""),
-            })
-        }
-    };
-    r.finish()?;
-    Ok(out)
-}
-
-/// Splits a table that a friction law shares with an element's own fields `own`: reads the law from the other fields
-/// (`law = "none"`, where `allow_none`, gives None and must stand alone) and returns it with the table of the own
-/// fields, for a [`TableReader`].
-pub(crate) fn split_law(
-    file: &Path,
-    section: &str,
-    t: &toml::Table,
-    own: &[&str],
-    allow_none: bool,
-) -> Result<(Option<FrictionLaw>, toml::Table), ParamError> {
-    let mut law_table = t.clone();
-    let mut geo = toml::Table::new();
-    for k in own {
-        if let Some(v) = law_table.remove(*k) {
-            geo.insert(k.to_string(), v);
-        }
-    }
-    let none = allow_none && matches!(t.get("law"), Some(toml::Value::String(s)) if s == "none");
-    let law = if none {
-        law_table.remove("law");
-        if let Some(k) = law_table.keys().next() {
-            return Err(ParamError::Unknown {
-                file: file.to_path_buf(),
-                field: format!("{section}.{k}"),
-                known: format!(
-                    "law = \"none\" takes no friction field, only {}",
-                    own.join(", ")
-                ),
-            });
-        }
-        None
-    } else {
-        Some(read_law(file, section, &law_table)?)
-    };
-    Ok((law, geo))
-}
-
 impl FrictionParams {
     /// Parses the friction tables of a TOML text; `file` names it in errors.
     pub fn from_toml_str(text: &str, file: &Path) -> Result<Self, ParamError> {
-        let table = crate::params::parse_table(text, file)?;
-        let section = |name: &str| -> Result<&toml::Table, ParamError> {
-            table
-                .get(name)
-                .and_then(|v| v.as_table())
-                .ok_or_else(|| ParamError::Missing {
-                    file: file.to_path_buf(),
-                    field: name.to_string(),
-                    unit: "table",
-                    description: "",
-                })
-        };
-        const SECTIONS: [&str; 5] = [
-            "adapter_friction",
-            "adapter_clearance",
-            "wedge_friction",
-            "bowl_friction",
-            "side_bearer_friction",
-        ];
-        for k in table.keys() {
-            if !SECTIONS.contains(&k.as_str()) {
-                return Err(ParamError::Unknown {
-                    file: file.to_path_buf(),
-                    field: k.clone(),
-                    known: SECTIONS.join(", "),
-                });
-            }
-        }
-        let adapter = read_law(file, "adapter_friction", section("adapter_friction")?)?;
-        let clearance = Clearance::read(file, section("adapter_clearance")?)?;
-        let wedge = Wedge::read(file, section("wedge_friction")?)?;
-        let bowl = Bowl::read(file, section("bowl_friction")?)?;
-        let side_bearer = SideBearer::read(file, section("side_bearer_friction")?)?;
-        Ok(FrictionParams {
-            adapter,
-            clearance,
-            wedge,
-            bowl,
-            side_bearer,
-        })
+        file::parse(text, file)
     }
 
     /// Reads a friction parameter file.

@@ -46,9 +46,7 @@
 //! (the massless wedge passes every force on), with `f = (s n_inner, s n_outer, f_y, f_z)` on the element rows
 //! (`dx_inner`, `dx_outer`, `dy`, `dz`).
 
-use super::{split_law, ElementJac, FrictionEval, FrictionLaw, TableReader, Vec2};
-use crate::params::ParamError;
-use std::path::Path;
+use super::{ElementJac, FrictionEval, FrictionLaw, Vec2};
 
 /// How the column normal force is found.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -329,115 +327,5 @@ impl Wedge {
     pub fn initial_state(&self, x: [f64; 4]) -> [f64; 3] {
         let z = self.law.initial_state(Vec2::new(x[2], x[3]));
         [z[0], z[1], 0.0]
-    }
-
-    pub(crate) fn read(file: &Path, t: &toml::Table) -> Result<Wedge, ParamError> {
-        // the law's own fields and the geometry share the table: read the geometry, hand the rest to the law
-        const GEO: [&str; 8] = [
-            "angle_deg",
-            "normal_force",
-            "slope_mu",
-            "normal",
-            "spring_rate",
-            "contact_stiffness",
-            "contact_damping",
-            "slope_relaxation_time",
-        ];
-        let (law, geo) = split_law(file, "wedge_friction", t, &GEO, false)?;
-        let law = law.ok_or_else(|| ParamError::Missing {
-            file: file.to_path_buf(),
-            field: "wedge_friction.law".into(),
-            unit: "text",
-            description: "the column face's friction law",
-        })?;
-        let mut r = TableReader::new(file, "wedge_friction", &geo);
-        let angle_deg = r.number(
-            "angle_deg",
-            "deg",
-            "an angle between 0 and 90 degrees",
-            |x| x > 0.0 && x < 90.0,
-        )?;
-        let normal_force = r.number("normal_force", "N", "a value greater than zero", |x| {
-            x > 0.0
-        })?;
-        let slope_mu = r.number("slope_mu", "-", "a friction coefficient in [0, 1]", |x| {
-            (0.0..=1.0).contains(&x)
-        })?;
-        let normal = match r.string_or("normal", "slope")?.as_str() {
-            "slope" => WedgeNormal::Slope,
-            "constant" => WedgeNormal::Constant,
-            other => {
-                return Err(ParamError::NotANumber {
-                    file: file.to_path_buf(),
-                    field: "wedge_friction.normal".into(),
-                    unit: "one of \"slope\" (normal force from the wedge's statics), \"constant\" (N_0 always)",
-                    found: format!("\"{other}\""),
-                })
-            }
-        };
-        let positive = |x: f64| x > 0.0;
-        let (spring_rate, contact_stiffness, contact_damping, slope_relaxation_time) =
-            if normal == WedgeNormal::Slope {
-                (
-                    r.number("spring_rate", "N/m", "a value of zero or more", |x| {
-                        x >= 0.0
-                    })?,
-                    r.number(
-                        "contact_stiffness",
-                        "N/m",
-                        "a value greater than zero",
-                        positive,
-                    )?,
-                    r.number_or(
-                        "contact_damping",
-                        0.0,
-                        "N s/m",
-                        "a value of zero or more",
-                        |x| x >= 0.0,
-                    )?,
-                    r.number(
-                        "slope_relaxation_time",
-                        "s",
-                        "a value greater than zero",
-                        positive,
-                    )?,
-                )
-            } else {
-                for k in [
-                    "spring_rate",
-                    "contact_stiffness",
-                    "contact_damping",
-                    "slope_relaxation_time",
-                ] {
-                    r.skip(k);
-                }
-                (0.0, 1.0, 0.0, 1.0)
-            };
-        r.finish()?;
-        let angle = angle_deg.to_radians();
-        let (mu_s, _) = law.coefficients();
-        if normal == WedgeNormal::Constant && slope_mu < mu_s * angle.cos() {
-            return Err(ParamError::OutOfRange {
-                file: file.to_path_buf(),
-                field: "wedge_friction.slope_mu".into(),
-                value: slope_mu,
-                expected: format!(
-                    "at least mu_column cos(angle) = {:.3} with normal = \"constant\": otherwise the wedge slides on \
-                     the bolster slope and its friction force is not constant (use normal = \"slope\")",
-                    mu_s * angle.cos()
-                ),
-            });
-        }
-        Ok(Wedge {
-            law,
-            angle,
-            normal_force,
-            slope_mu,
-            normal,
-            spring_rate,
-            contact_stiffness,
-            contact_damping,
-            slope_relaxation_time,
-        })
     }
 }
