@@ -411,7 +411,7 @@ fn scenario_text() -> impl Strategy<Value = String> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(512))]
+    #![proptest_config(ProptestConfig::with_cases(2048))]
 
     /// Any text: a scenario or an error naming the file, never a panic (the test harness reports a panic as a failure).
     #[test]
@@ -503,7 +503,7 @@ fn cli_args() -> impl Strategy<Value = Vec<String>> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(40))]
+    #![proptest_config(ProptestConfig::with_cases(64))]
 
     /// The CLI with random numbers: exit 0 (ran), 1 (refused) or 2 (usage), never a panic (101) or a hang.
     #[test]
