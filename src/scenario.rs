@@ -555,6 +555,9 @@ enum RawRail {
     Uic60True,
 }
 
+/// The longest run of a scenario (m): 100 km, some hours of computing (the paper's cases run 150 m to 1 km).
+pub const MAX_DISTANCE: f64 = 100e3;
+
 /// The longest stretch of FRA random irregularities (m): they are sampled every 0.05 m.
 pub const FRA_MAX_LENGTH: f64 = 50_000.0;
 
@@ -673,8 +676,8 @@ impl Check<'_> {
             "distance_m",
             raw.distance_m,
             "m",
-            "a distance greater than zero",
-            pos,
+            &format!("a distance greater than zero and at most {MAX_DISTANCE}"),
+            |x| x > 0.0 && x <= MAX_DISTANCE,
         )?;
         let output_interval = self.opt(
             "output_interval_m",
