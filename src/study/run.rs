@@ -53,11 +53,13 @@ pub fn run(
     progress: impl Fn(f64, (f64, f64), f64) -> indicatif::ProgressBar + Sync,
 ) -> Result<RunReport, StudyError> {
     use rayon::prelude::*;
-    if !(settings.distance_m.is_finite() && settings.distance_m > 0.0) {
+    let max = crate::scenario::MAX_DISTANCE;
+    if !(settings.distance_m.is_finite() && settings.distance_m > 0.0 && settings.distance_m <= max)
+    {
         return Err(StudyError::Argument {
             name: "--distance-m",
             value: settings.distance_m.to_string(),
-            expected: "a positive distance (m)".into(),
+            expected: format!("a positive distance of at most {max} m"),
         });
     }
     let table = simulate::scenario_table(sc)?;
