@@ -308,7 +308,10 @@ fn eigen_and_critical_speed_commands_keep_their_contract() {
     assert_eq!(o.status.code(), Some(2));
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(
-        e.contains("guess") && e.contains("--method") && e.contains("linear") && e.contains("nonlinear"),
+        e.contains("guess")
+            && e.contains("--method")
+            && e.contains("linear")
+            && e.contains("nonlinear"),
         "{e}"
     );
     let o = Command::new(env!("CARGO_BIN_EXE_threepiece"))
