@@ -5,8 +5,9 @@
 //! `W k1 = F(t, y) + gamma h F_t`, `W k2 = F(t + h, y + h k1) - 2 k1 - gamma h F_t`,
 //! `y_new = y + 3/2 h k1 + 1/2 h k2`, error estimate `W^-1 h/2 (k1 + k2)` (filtered, Shampine 1982).
 //! ROS2 keeps its second order for any matrix J (a W-method), so the Jacobian (generated df/dq, df/dqd, element
-//! derivatives, contact differences) and its LU factors are reused over many steps; they are renewed when a step
-//! is rejected, when h has moved away from the factorised one, and after `jac_age_max` steps. The linear systems
+//! derivatives, contact differences) and its LU factors are reused over many steps; the Jacobian is renewed after
+//! two rejected steps in a row and after `jac_age_max` steps, W is refactorised when h has moved away from the
+//! factorised one (a single rejection only shrinks h). The linear systems
 //! are solved on 66 unknowns (see [`ReducedLu`]). This choice, rather
 //! than diffsol's BDF, keeps the Jacobian reuse explicit and cheap to reason about across the stick/slip switches;
 //! the measurements are in the README.
@@ -652,9 +653,9 @@ impl Ros2 {
                 };
             } else {
                 st.rejected += 1;
-                fresh_f0 = true; // f0 still holds F(t, x)
-                                 // a second rejection in a row renews the Jacobian before the step is retried smaller; a single one
-                                 // only shrinks the step (new factorisation of W, same J)
+                // f0 still holds F(t, x). A second rejection in a row renews the Jacobian before the step is
+                // retried smaller; a single one only shrinks the step (new factorisation of W, same J)
+                fresh_f0 = true;
                 consecutive_rejects += 1;
                 if consecutive_rejects >= 2 {
                     jac_age = usize::MAX;
