@@ -947,25 +947,39 @@ impl System {
                 &self.fr_cols[18 + k],
             );
         }
-        self.gd = gd;
-        // wheel/rail contact: central differences in each wheelset's 12 coordinates
+        // wheel/rail contact: central differences in each wheelset's 12 coordinates of the contact forces alone.
+        // The wheel elements move with G's columns (e_dot = G qd holds exactly in qd, e to first order in q), so
+        // the wagon's elements are not evaluated again; G itself is held at the state (the term dG/dq' f_e, the
+        // geometric stiffness of the contact forces' directions, is left out, as in the equilibrium's Jacobian).
+        let (e0, ed0) = (self.e, self.e_dot);
         for ws in 0..4 {
             let b = self.wheelset_body[ws];
+            let wheels = [self.layout.wheels[2 * ws], self.layout.wheels[2 * ws + 1]];
             for col in (6 * b..6 * b + 6).chain(N_DOF + 6 * b..N_DOF + 6 * b + 6) {
                 let h = if col < N_DOF { 1e-7 } else { 1e-6 };
+                let gcol = if col < N_DOF { col } else { col - N_DOF };
                 let mut fp = [0.0; N_DOF];
                 let mut fm = [0.0; N_DOF];
                 for (sgn, out) in [(1.0, &mut fp), (-1.0, &mut fm)] {
                     let mut xq = q;
                     let mut xqd = qd;
+                    for &w in &wheels {
+                        for r in w..w + comp::WHEEL_COMPONENTS {
+                            let d = sgn * h * gd[(r, gcol)];
+                            if col < N_DOF {
+                                self.e[r] = e0[r] + d;
+                                self.e_dot[r] = ed0[r];
+                            } else {
+                                self.e[r] = e0[r];
+                                self.e_dot[r] = ed0[r] + d;
+                            }
+                        }
+                    }
                     if col < N_DOF {
                         xq[col] += sgn * h;
                     } else {
                         xqd[col - N_DOF] += sgn * h;
                     }
-                    self.wagon
-                        .elements(&xq, &xqd, &ti, &mut self.e, &mut self.e_dot);
-                    self.wagon.elements_jac(&xq, &ti, &mut self.g);
                     self.wheelset_contact(t, ws, &ti, &xq, &xqd, out, false)?;
                 }
                 for i in 6 * b..6 * b + 6 {
@@ -973,6 +987,9 @@ impl System {
                 }
             }
         }
+        self.e = e0;
+        self.e_dot = ed0;
+        self.gd = gd;
         Ok(())
     }
 }
