@@ -114,24 +114,31 @@ struct Csr {
 }
 
 impl Csr {
-    fn new(m: &DMatrix<f64>) -> Csr {
-        Csr::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)])
-    }
-
-    /// From the entries `f(i, j)` of an `nrow` x `ncol` matrix (no dense copy needed).
-    fn from_fn(nrow: usize, ncol: usize, f: impl Fn(usize, usize) -> f64) -> Csr {
-        let (mut start, mut col, mut val) = (vec![0], Vec::new(), Vec::new());
+    /// Refills with the entries `f(i, j)` of an `nrow` x `ncol` matrix, reusing the buffers.
+    fn refill(&mut self, nrow: usize, ncol: usize, f: impl Fn(usize, usize) -> f64) {
+        self.start.clear();
+        self.col.clear();
+        self.val.clear();
+        self.start.push(0);
         for i in 0..nrow {
             for j in 0..ncol {
                 let v = f(i, j);
                 if v != 0.0 {
-                    col.push(j);
-                    val.push(v);
+                    self.col.push(j);
+                    self.val.push(v);
                 }
             }
-            start.push(col.len());
+            self.start.push(self.col.len());
         }
-        Csr { start, col, val }
+    }
+
+    /// Calls `f(i, j, value)` for every stored entry.
+    fn for_each(&self, mut f: impl FnMut(usize, usize, f64)) {
+        for i in 0..self.start.len().saturating_sub(1) {
+            for k in self.start[i]..self.start[i + 1] {
+                f(i, self.col[k], self.val[k]);
+            }
+        }
     }
 
     /// y = beta y + alpha M x
@@ -147,19 +154,128 @@ impl Csr {
     }
 }
 
+/// LU factorisation with partial pivoting of a small dense matrix, in place in a buffer that is kept between
+/// factorisations (no allocation), row by row so that the updates run over contiguous memory, skipping the rows
+/// whose multiplier is zero (the wagon's Schur complement is sparse: bodies couple to their neighbours only).
+/// Measured against nalgebra's `LU` on the wagon's 66 x 66 matrices (callgrind, 60 m of case 4.2): a quarter of
+/// the instructions for the factorisation and half for the solves.
+#[derive(Debug, Clone)]
+pub struct SmallLu {
+    n: usize,
+    /// row-major: L below the diagonal (unit diagonal implied), U on and above it
+    a: Vec<f64>,
+    /// the row swapped with row k at step k
+    piv: Vec<usize>,
+    singular: bool,
+}
+
+impl SmallLu {
+    pub fn new(n: usize) -> SmallLu {
+        SmallLu {
+            n,
+            a: vec![0.0; n * n],
+            piv: vec![0; n],
+            singular: false,
+        }
+    }
+
+    /// The matrix to factorise, row-major (`n * n`); fill it, then call [`SmallLu::factorise`].
+    pub fn matrix_mut(&mut self) -> &mut [f64] {
+        &mut self.a
+    }
+
+    /// Factorises the matrix in place.
+    pub fn factorise(&mut self) {
+        let n = self.n;
+        self.singular = false;
+        for k in 0..n {
+            let mut p = k;
+            let mut best = self.a[k * n + k].abs();
+            for i in k + 1..n {
+                let v = self.a[i * n + k].abs();
+                if v > best {
+                    best = v;
+                    p = i;
+                }
+            }
+            self.piv[k] = p;
+            if p != k {
+                let (top, bottom) = self.a.split_at_mut(p * n);
+                top[k * n..k * n + n].swap_with_slice(&mut bottom[..n]);
+            }
+            let d = self.a[k * n + k];
+            if d == 0.0 || !d.is_finite() {
+                self.singular = true;
+                return;
+            }
+            let inv = 1.0 / d;
+            let (upper, lower) = self.a.split_at_mut((k + 1) * n);
+            let row_k = &upper[k * n + k + 1..k * n + n];
+            for row_i in lower.chunks_exact_mut(n) {
+                let l = row_i[k] * inv;
+                row_i[k] = l;
+                if l != 0.0 {
+                    for (x, &u) in row_i[k + 1..].iter_mut().zip(row_k) {
+                        *x -= l * u;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Solves A x = b in place; false (b unchanged in part) when A is singular.
+    pub fn solve_mut(&self, b: &mut [f64]) -> bool {
+        if self.singular {
+            return false;
+        }
+        let n = self.n;
+        for k in 0..n {
+            b.swap(k, self.piv[k]);
+        }
+        for i in 1..n {
+            let s = dot(&self.a[i * n..i * n + i], &b[..i]);
+            b[i] -= s;
+        }
+        for i in (0..n).rev() {
+            let s = dot(&self.a[i * n + i + 1..i * n + n], &b[i + 1..]);
+            b[i] = (b[i] - s) / self.a[i * n + i];
+        }
+        true
+    }
+}
+
+/// A dot product with four partial sums (the additions of one sum wait for each other; four run side by side).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (a4.remainder(), b4.remainder());
+    for (x, y) in a4.zip(b4) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
 /// `W = I - gamma h J` for `J = [[0, I, 0], [A, B, C], [D, E, F]]` (rows q, qd, z), solved through the reduced
 /// system in (k_qd, k_z) after eliminating `k_q = r_q + gamma h k_qd`, and then the friction states: their block
 /// `R_zz = I - gamma h F` is block diagonal (2 x 2 or 3 x 3 per element, [`FRICTION_BLOCKS`], invertible in every
 /// mode of the laws), so the Schur complement `S = R_vv - R_vz R_zz^-1 R_zv` leaves a 66 x 66 factorisation.
+///
+/// Each element's states couple to a few coordinates only: per block the rows of C and the columns of D and E
+/// that are not zero are found once per Jacobian ([`ReducedLu::refactorise`] with `jacobian_changed`), and the
+/// Schur complement is assembled from those small blocks, not from dense products. A new step size then costs the
+/// assembly and the 66 x 66 LU.
 pub struct ReducedLu {
     gh: f64,
-    lu: nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
+    lu: SmallLu,
+    // from the Jacobian alone
     a: Csr,
+    b: Csr,
     d: Csr,
-    /// R_vz (66 x N_Z), R_zz^-1 per element (its 2 or 3 states, padded to 3 x 3), and Z = R_zz^-1 R_zv (N_Z x 66)
-    rvz: Csr,
-    zinv: Vec<nalgebra::Matrix3<f64>>,
-    zmat: Csr,
+    blocks: Vec<Block>,
     // work vectors of `solve` (no allocation per solve)
     rq: DVector<f64>,
     bv: DVector<f64>,
@@ -169,20 +285,58 @@ pub struct ReducedLu {
     y: DVector<f64>,
 }
 
+/// One friction element's states in [`ReducedLu`]: offset and count in z, its block F of dF_z/dz, the velocity
+/// rows its states act on (C's non-zero rows) and the coordinates its rates depend on (D's and E's non-zero
+/// columns), then, for the factorised step, `R_zz^-1` and `Z = R_zz^-1 R_zv` on those columns.
+#[derive(Default)]
+struct Block {
+    o: usize,
+    n: usize,
+    f: nalgebra::Matrix3<f64>,
+    rows: Vec<usize>,
+    c: Vec<[f64; 3]>,
+    cols: Vec<usize>,
+    e: Vec<[f64; 3]>,
+    dd: Vec<[f64; 3]>,
+    zinv: nalgebra::Matrix3<f64>,
+    z: Vec<[f64; 3]>,
+}
+
 impl ReducedLu {
     fn new(jac: &DMatrix<f64>, gh: f64) -> ReducedLu {
         let nq = N_DOF;
         let nz = N_X - 2 * nq;
-        let gh2 = gh * gh;
-        let mut s = DMatrix::<f64>::from_fn(nq, nq, |i, j| {
-            let v = -gh * jac[(nq + i, nq + j)] - gh2 * jac[(nq + i, j)];
-            if i == j {
-                v + 1.0
-            } else {
-                v
-            }
-        });
-        let rvz = DMatrix::<f64>::from_fn(nq, nz, |i, c| -gh * jac[(nq + i, 2 * nq + c)]);
+        let empty = || Csr {
+            start: Vec::new(),
+            col: Vec::new(),
+            val: Vec::new(),
+        };
+        let mut r = ReducedLu {
+            gh,
+            lu: SmallLu::new(nq),
+            a: empty(),
+            b: empty(),
+            d: empty(),
+            blocks: FRICTION_BLOCKS.iter().map(|_| Block::default()).collect(),
+            rq: DVector::zeros(nq),
+            bv: DVector::zeros(nq),
+            bz: DVector::zeros(nz),
+            arq: DVector::zeros(nq),
+            drq: DVector::zeros(nz),
+            y: DVector::zeros(nz),
+        };
+        r.refactorise(jac, gh, true);
+        r
+    }
+
+    /// What the factorisations take from the Jacobian: A, B and D as sparse rows, each block's F, C's rows and
+    /// D's and E's columns (reusing the buffers).
+    fn take_jacobian(&mut self, jac: &DMatrix<f64>) {
+        let nq = N_DOF;
+        let nz = N_X - 2 * nq;
+        self.a.refill(nq, nq, |i, j| jac[(nq + i, j)]);
+        self.b.refill(nq, nq, |i, j| jac[(nq + i, nq + j)]);
+        self.d.refill(nz, nq, |i, j| jac[(2 * nq + i, j)]);
         debug_assert!((0..nz).all(|c| (0..nz).all(|e| {
             let blk = |i: usize| {
                 FRICTION_BLOCKS
@@ -191,82 +345,131 @@ impl ReducedLu {
             };
             blk(c) == blk(e) || jac[(2 * nq + c, 2 * nq + e)] == 0.0
         })));
-        // R_zz^-1 block by block (each element's 2 or 3 states), padded to 3 x 3 with the identity
-        let zinv: Vec<nalgebra::Matrix3<f64>> = FRICTION_BLOCKS
-            .iter()
-            .map(|&(o, n)| {
-                let z = 2 * nq + o;
-                let mut m = nalgebra::Matrix3::<f64>::identity();
-                for a in 0..n {
-                    for b in 0..n {
-                        m[(a, b)] -= gh * jac[(z + a, z + b)];
-                    }
-                }
-                m.try_inverse()
-                    .unwrap_or_else(|| nalgebra::Matrix3::from_element(f64::NAN))
-            })
-            .collect();
-        let mut zmat = DMatrix::<f64>::zeros(nz, nq);
-        for (b, &(o, n)) in FRICTION_BLOCKS.iter().enumerate() {
+        for (bl, &(o, n)) in self.blocks.iter_mut().zip(FRICTION_BLOCKS.iter()) {
             let z = 2 * nq + o;
-            let inv = zinv[b];
-            for j in 0..nq {
-                let mut r = [0.0; 3];
-                for (a, ra) in r.iter_mut().enumerate().take(n) {
-                    *ra = -gh * jac[(z + a, nq + j)] - gh2 * jac[(z + a, j)];
+            bl.o = o;
+            bl.n = n;
+            bl.f = nalgebra::Matrix3::zeros();
+            for a in 0..n {
+                for b in 0..n {
+                    bl.f[(a, b)] = jac[(z + a, z + b)];
                 }
+            }
+            bl.rows.clear();
+            bl.c.clear();
+            for i in 0..nq {
+                let mut c = [0.0; 3];
+                for (a, ca) in c.iter_mut().enumerate().take(n) {
+                    *ca = jac[(nq + i, z + a)];
+                }
+                if c.iter().any(|&v| v != 0.0) {
+                    bl.rows.push(i);
+                    bl.c.push(c);
+                }
+            }
+            bl.cols.clear();
+            bl.e.clear();
+            bl.dd.clear();
+            for j in 0..nq {
+                let (mut e, mut d) = ([0.0; 3], [0.0; 3]);
                 for a in 0..n {
-                    zmat[(o + a, j)] = (0..n).map(|c| inv[(a, c)] * r[c]).sum();
+                    e[a] = jac[(z + a, nq + j)];
+                    d[a] = jac[(z + a, j)];
+                }
+                if e.iter().chain(&d).any(|&v| v != 0.0) {
+                    bl.cols.push(j);
+                    bl.e.push(e);
+                    bl.dd.push(d);
                 }
             }
         }
-        // S = R_vv - R_vz Z
-        s.gemm(-1.0, &rvz, &zmat, 1.0);
-        ReducedLu {
-            gh,
-            lu: s.lu(),
-            a: Csr::from_fn(nq, nq, |i, j| jac[(nq + i, j)]),
-            d: Csr::from_fn(nz, nq, |i, j| jac[(2 * nq + i, j)]),
-            rvz: Csr::new(&rvz),
-            zinv,
-            zmat: Csr::new(&zmat),
-            rq: DVector::zeros(nq),
-            bv: DVector::zeros(nq),
-            bz: DVector::zeros(nz),
-            arq: DVector::zeros(nq),
-            drq: DVector::zeros(nz),
-            y: DVector::zeros(nz),
+    }
+
+    /// Factorises W for `gh`, taking the Jacobian's structure anew when it changed.
+    fn refactorise(&mut self, jac: &DMatrix<f64>, gh: f64, jacobian_changed: bool) {
+        if jacobian_changed {
+            self.take_jacobian(jac);
         }
+        let nq = N_DOF;
+        let gh2 = gh * gh;
+        // R_vv = I - gh B - gh^2 A, row-major in the LU's buffer
+        let s = self.lu.matrix_mut();
+        s.fill(0.0);
+        for i in 0..nq {
+            s[i * nq + i] = 1.0;
+        }
+        self.b.for_each(|i, j, v| s[i * nq + j] -= gh * v);
+        self.a.for_each(|i, j, v| s[i * nq + j] -= gh2 * v);
+        for bl in &mut self.blocks {
+            // R_zz^-1, padded to 3 x 3 with the identity
+            let mut m = nalgebra::Matrix3::<f64>::identity();
+            for a in 0..bl.n {
+                for b in 0..bl.n {
+                    m[(a, b)] -= gh * bl.f[(a, b)];
+                }
+            }
+            bl.zinv = m
+                .try_inverse()
+                .unwrap_or_else(|| nalgebra::Matrix3::from_element(f64::NAN));
+            // Z = R_zz^-1 R_zv on the block's columns, R_zv = -gh E - gh^2 D
+            bl.z.clear();
+            for (e, d) in bl.e.iter().zip(&bl.dd) {
+                let mut r = [0.0; 3];
+                for a in 0..bl.n {
+                    r[a] = -gh * e[a] - gh2 * d[a];
+                }
+                let mut z = [0.0; 3];
+                for a in 0..bl.n {
+                    z[a] = (0..bl.n).map(|c| bl.zinv[(a, c)] * r[c]).sum();
+                }
+                bl.z.push(z);
+            }
+            // S = R_vv - R_vz Z with R_vz = -gh C
+            for (&i, c) in bl.rows.iter().zip(&bl.c) {
+                for (&j, z) in bl.cols.iter().zip(&bl.z) {
+                    let cz: f64 = (0..bl.n).map(|a| c[a] * z[a]).sum();
+                    s[i * nq + j] += gh * cz;
+                }
+            }
+        }
+        self.gh = gh;
+        self.lu.factorise();
     }
 
     /// Solves W k = r in place.
     fn solve(&mut self, r: &[f64], k: &mut [f64]) {
         let nq = N_DOF;
-        let nz = N_X - 2 * nq;
+        let gh = self.gh;
         self.rq.copy_from_slice(&r[..nq]);
         self.bv.copy_from_slice(&r[nq..2 * nq]);
         self.bz.copy_from_slice(&r[2 * nq..]);
         self.a.gemv(&mut self.arq, 1.0, &self.rq, 0.0);
         self.d.gemv(&mut self.drq, 1.0, &self.rq, 0.0);
-        self.bv.axpy(self.gh, &self.arq, 1.0);
-        self.bz.axpy(self.gh, &self.drq, 1.0);
+        self.bv.axpy(gh, &self.arq, 1.0);
+        self.bz.axpy(gh, &self.drq, 1.0);
         // y = R_zz^-1 b_z; b_v - R_vz y; S x_v = that; x_z = y - Z x_v
-        for (b, &(o, n)) in FRICTION_BLOCKS.iter().enumerate() {
-            let inv = &self.zinv[b];
-            for a in 0..n {
-                self.y[o + a] = (0..n).map(|c| inv[(a, c)] * self.bz[o + c]).sum();
+        for bl in &self.blocks {
+            for a in 0..bl.n {
+                self.y[bl.o + a] = (0..bl.n).map(|c| bl.zinv[(a, c)] * self.bz[bl.o + c]).sum();
+            }
+            for (&i, c) in bl.rows.iter().zip(&bl.c) {
+                let cy: f64 = (0..bl.n).map(|a| c[a] * self.y[bl.o + a]).sum();
+                self.bv[i] += gh * cy;
             }
         }
-        self.rvz.gemv(&mut self.bv, -1.0, &self.y, 1.0);
-        if self.lu.solve_mut(&mut self.bv) {
-            self.zmat.gemv(&mut self.y, -1.0, &self.bv, 1.0);
+        if self.lu.solve_mut(self.bv.as_mut_slice()) {
+            for bl in &self.blocks {
+                for (&j, z) in bl.cols.iter().zip(&bl.z) {
+                    for a in 0..bl.n {
+                        self.y[bl.o + a] -= z[a] * self.bv[j];
+                    }
+                }
+            }
             for i in 0..nq {
                 k[nq + i] = self.bv[i];
-                k[i] = r[i] + self.gh * self.bv[i];
+                k[i] = r[i] + gh * self.bv[i];
             }
-            for c in 0..nz {
-                k[2 * nq + c] = self.y[c];
-            }
+            k[2 * nq..].copy_from_slice(self.y.as_slice());
         } else {
             k.iter_mut().for_each(|v| *v = f64::NAN);
         }
@@ -288,6 +491,12 @@ fn component_name(i: usize) -> &'static str {
 pub trait WSolver: Sized {
     /// Factorises `W = I - gh J` (`gh` = gamma h).
     fn factorise(jac: &DMatrix<f64>, gh: f64) -> Self;
+    /// Factorises W anew for `gh`; `jacobian_changed` says whether `jac` changed since the last factorisation (a
+    /// solver may keep what it derived from J alone). By default a new [`WSolver::factorise`].
+    fn refactorise(&mut self, jac: &DMatrix<f64>, gh: f64, jacobian_changed: bool) {
+        let _ = jacobian_changed;
+        *self = Self::factorise(jac, gh);
+    }
     /// Solves `W k = r`; a singular `W` leaves `k` all NaN (the step is then rejected).
     fn solve(&mut self, r: &[f64], k: &mut [f64]);
 }
@@ -321,6 +530,10 @@ impl WSolver for DenseLu {
 impl WSolver for ReducedLu {
     fn factorise(jac: &DMatrix<f64>, gh: f64) -> ReducedLu {
         ReducedLu::new(jac, gh)
+    }
+
+    fn refactorise(&mut self, jac: &DMatrix<f64>, gh: f64, jacobian_changed: bool) {
+        ReducedLu::refactorise(self, jac, gh, jacobian_changed)
     }
 
     fn solve(&mut self, r: &[f64], k: &mut [f64]) {
@@ -507,6 +720,8 @@ impl Ros2 {
         });
         let mut jac = DMatrix::<f64>::zeros(n, n);
         let mut lu: Option<P::Lu> = None;
+        // the Jacobian changed since the last factorisation
+        let mut jac_new = true;
         let (mut h_fact, mut jac_age) = (0.0, usize::MAX);
         let mut f0 = vec![0.0; n];
         let mut f1 = vec![0.0; n];
@@ -543,14 +758,18 @@ impl Ros2 {
                 p.jacobian(t, x, &mut jac)?;
                 st.jac_evals += 1;
                 jac_age = 0;
-                lu = None;
+                jac_new = true;
             }
             let refactorise = match fixed {
                 Some(_) => h != h_fact,
                 None => (h / h_fact - 1.0).abs() > 0.2,
             };
-            if lu.is_none() || refactorise {
-                lu = Some(P::Lu::factorise(&jac, gamma * h));
+            if lu.is_none() || jac_new || refactorise {
+                match lu.as_mut() {
+                    Some(l) => l.refactorise(&jac, gamma * h, jac_new),
+                    None => lu = Some(P::Lu::factorise(&jac, gamma * h)),
+                }
+                jac_new = false;
                 h_fact = h;
                 st.factorisations += 1;
             }

@@ -2,7 +2,7 @@
 //! also with a wrong or stale Jacobian (ROS2 is a W-method), on a stiff non-autonomous problem (the F_t terms), and
 //! the global error of the adaptive mode against its tolerance.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 use threepiece::integrate::{DenseLu, IntegrationError, Options, Problem, Ros2};
 
 /// Which matrix a problem hands out as its Jacobian.
@@ -453,4 +453,92 @@ fn statistics_survive_a_failure() {
     assert!(st.rhs_evals >= 3 * st.steps, "{st:?}");
     assert!((5..=6).contains(&seen), "{seen} outputs");
     assert_eq!(ros2.time(), 0.01 * st.steps as f64);
+}
+
+/// The wagon's reduced solver (Schur complement over the friction blocks, assembled from their sparse couplings)
+/// solves the same W k = r as a dense LU of the whole W, for fresh and for reused Jacobian structure.
+#[test]
+fn the_reduced_solver_equals_a_dense_lu_on_the_wagon() {
+    use threepiece::integrate::{ReducedLu, WSolver};
+    use threepiece::simulate::{scenario_table, system_config};
+    use threepiece::system::{System, N_X};
+    let sc = threepiece::scenario::Scenario::load("4.2").unwrap();
+    let table = scenario_table(&sc).unwrap();
+    let (mut sys, mut x) = System::new(system_config(&sc, sc.adapter_pairs[0], &table)).unwrap();
+    // a state with the friction elements loaded and moving: 0.3 s into the irregular track
+    let mut ros2 = Ros2::new(Options::default());
+    ros2.integrate(&mut sys, &mut x, 0.0, 0.3, 0.1, |_, _, _| {})
+        .unwrap();
+    let mut jac = DMatrix::zeros(N_X, N_X);
+    threepiece::integrate::Problem::jacobian(&mut sys, 0.3, &x, &mut jac).unwrap();
+    let r: Vec<f64> = (0..N_X)
+        .map(|i| ((i * 7919) % 101) as f64 / 50.0 - 1.0)
+        .collect();
+    let mut reduced = ReducedLu::factorise(&jac, 1e-5);
+    for (k, gh) in [1e-5, 3e-4, 2e-3].into_iter().enumerate() {
+        if k > 0 {
+            reduced.refactorise(&jac, gh, false);
+        }
+        let mut dense = DenseLu::factorise(&jac, gh);
+        let (mut kr, mut kd) = (vec![0.0; N_X], vec![0.0; N_X]);
+        reduced.solve(&r, &mut kr);
+        dense.solve(&r, &mut kd);
+        let scale = kd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let diff = kr
+            .iter()
+            .zip(&kd)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(
+            diff <= 1e-9 * scale,
+            "gh {gh}: largest difference {diff:e} of {scale:e}"
+        );
+    }
+}
+
+/// The small LU solves like nalgebra's on a matrix that needs pivoting, and reports a singular one.
+#[test]
+fn the_small_lu_solves_and_pivots() {
+    use threepiece::integrate::SmallLu;
+    let n = 9;
+    // a matrix with a zero leading entry (pivoting needed) and sparse rows
+    let m = DMatrix::from_fn(n, n, |i, j| {
+        if i == j {
+            if i == 0 {
+                0.0
+            } else {
+                4.0 + i as f64
+            }
+        } else if (i + 2 * j) % 5 == 0 {
+            1.0 + 0.1 * (i * j) as f64
+        } else {
+            0.0
+        }
+    });
+    let b: Vec<f64> = (0..n).map(|i| 1.0 - 0.3 * i as f64).collect();
+    let mut lu = SmallLu::new(n);
+    for i in 0..n {
+        for j in 0..n {
+            lu.matrix_mut()[i * n + j] = m[(i, j)];
+        }
+    }
+    lu.factorise();
+    let mut x = b.clone();
+    assert!(lu.solve_mut(&mut x));
+    let want = m.clone().lu().solve(&DVector::from_vec(b.clone())).unwrap();
+    for i in 0..n {
+        assert!(
+            (x[i] - want[i]).abs() < 1e-13 * want.amax(),
+            "{i}: {} {}",
+            x[i],
+            want[i]
+        );
+    }
+    // the residual itself
+    let r = &m * DVector::from_vec(x.clone()) - DVector::from_vec(b);
+    assert!(r.amax() < 1e-13, "{}", r.amax());
+    // singular: two equal rows
+    let mut lu = SmallLu::new(2);
+    lu.matrix_mut().copy_from_slice(&[1.0, 2.0, 1.0, 2.0]);
+    lu.factorise();
+    assert!(!lu.solve_mut(&mut [1.0, 1.0]));
 }
