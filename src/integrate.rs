@@ -167,6 +167,14 @@ pub struct SmallLu {
     /// the row swapped with row k at step k
     piv: Vec<usize>,
     singular: bool,
+    /// the factors' non-zero entries by rows, for the solves: L strictly below the diagonal, U above it
+    l_start: Vec<usize>,
+    l_col: Vec<usize>,
+    l_val: Vec<f64>,
+    u_start: Vec<usize>,
+    u_col: Vec<usize>,
+    u_val: Vec<f64>,
+    u_diag: Vec<f64>,
 }
 
 impl SmallLu {
@@ -176,6 +184,13 @@ impl SmallLu {
             a: vec![0.0; n * n],
             piv: vec![0; n],
             singular: false,
+            l_start: Vec::with_capacity(n + 1),
+            l_col: Vec::with_capacity(n * n / 2),
+            l_val: Vec::with_capacity(n * n / 2),
+            u_start: Vec::with_capacity(n + 1),
+            u_col: Vec::with_capacity(n * n / 2),
+            u_val: Vec::with_capacity(n * n / 2),
+            u_diag: vec![0.0; n],
         }
     }
 
@@ -221,6 +236,38 @@ impl SmallLu {
                 }
             }
         }
+        // the factors' non-zeros by rows (buffers kept: no allocation after the first factorisation)
+        self.l_start.clear();
+        self.l_col.clear();
+        self.l_val.clear();
+        self.u_start.clear();
+        self.u_col.clear();
+        self.u_val.clear();
+        self.l_start.push(0);
+        self.u_start.push(0);
+        for i in 0..n {
+            let row = &self.a[i * n..i * n + n];
+            for (j, &v) in row[..i].iter().enumerate() {
+                if v != 0.0 {
+                    self.l_col.push(j);
+                    self.l_val.push(v);
+                }
+            }
+            self.l_start.push(self.l_col.len());
+            self.u_diag[i] = row[i];
+            for (j, &v) in row.iter().enumerate().skip(i + 1) {
+                if v != 0.0 {
+                    self.u_col.push(j);
+                    self.u_val.push(v);
+                }
+            }
+            self.u_start.push(self.u_col.len());
+        }
+    }
+
+    /// The share of non-zero entries in the factors (L and U together), 0..1.
+    pub fn density(&self) -> f64 {
+        (self.l_col.len() + self.u_col.len() + self.n) as f64 / (self.n * self.n) as f64
     }
 
     /// Solves A x = b in place; false (b unchanged in part) when A is singular.
@@ -233,29 +280,32 @@ impl SmallLu {
             b.swap(k, self.piv[k]);
         }
         for i in 1..n {
-            let s = dot(&self.a[i * n..i * n + i], &b[..i]);
+            let (a, e) = (self.l_start[i], self.l_start[i + 1]);
+            let s = sparse_dot(&self.l_val[a..e], &self.l_col[a..e], b);
             b[i] -= s;
         }
         for i in (0..n).rev() {
-            let s = dot(&self.a[i * n + i + 1..i * n + n], &b[i + 1..]);
-            b[i] = (b[i] - s) / self.a[i * n + i];
+            let (a, e) = (self.u_start[i], self.u_start[i + 1]);
+            let s = sparse_dot(&self.u_val[a..e], &self.u_col[a..e], b);
+            b[i] = (b[i] - s) / self.u_diag[i];
         }
         true
     }
 }
 
-/// A dot product with four partial sums (the additions of one sum wait for each other; four run side by side).
+/// The dot product of a sparse row (`val` at columns `col`) with `x`, with four partial sums (the additions of one
+/// sum wait for each other; four run side by side).
 #[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+fn sparse_dot(val: &[f64], col: &[usize], x: &[f64]) -> f64 {
     let mut acc = [0.0f64; 4];
-    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
-    let (ra, rb) = (a4.remainder(), b4.remainder());
-    for (x, y) in a4.zip(b4) {
+    let (v4, c4) = (val.chunks_exact(4), col.chunks_exact(4));
+    let (rv, rc) = (v4.remainder(), c4.remainder());
+    for (v, c) in v4.zip(c4) {
         for k in 0..4 {
-            acc[k] += x[k] * y[k];
+            acc[k] += v[k] * x[c[k]];
         }
     }
-    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    let tail: f64 = rv.iter().zip(rc).map(|(v, &c)| v * x[c]).sum();
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
@@ -283,7 +333,22 @@ pub struct ReducedLu {
     arq: DVector<f64>,
     drq: DVector<f64>,
     y: DVector<f64>,
+    pv: Vec<f64>,
 }
+
+/// The position of each coordinate in the Schur complement's elimination order: the bodies of the wagon couple as
+/// a tree (car body - bolsters - side frames - wheelsets), so the leaves go first, the car body last: eliminating
+/// the car body first (the order of q) would couple every body with every other in the factors.
+const ELIMINATION: [usize; N_DOF] = {
+    let mut p = [0; N_DOF];
+    let nb = N_DOF / 6;
+    let mut i = 0;
+    while i < N_DOF {
+        p[i] = 6 * (nb - 1 - i / 6) + i % 6;
+        i += 1;
+    }
+    p
+};
 
 /// One friction element's states in [`ReducedLu`]: offset and count in z, its block F of dF_z/dz, the velocity
 /// rows its states act on (C's non-zero rows) and the coordinates its rates depend on (D's and E's non-zero
@@ -324,6 +389,7 @@ impl ReducedLu {
             arq: DVector::zeros(nq),
             drq: DVector::zeros(nz),
             y: DVector::zeros(nz),
+            pv: vec![0.0; nq],
         };
         r.refactorise(jac, gh, true);
         r
@@ -392,14 +458,15 @@ impl ReducedLu {
         }
         let nq = N_DOF;
         let gh2 = gh * gh;
-        // R_vv = I - gh B - gh^2 A, row-major in the LU's buffer
+        // R_vv = I - gh B - gh^2 A, row-major in the LU's buffer, in the elimination order
         let s = self.lu.matrix_mut();
         s.fill(0.0);
+        let at = |i: usize, j: usize| ELIMINATION[i] * nq + ELIMINATION[j];
         for i in 0..nq {
-            s[i * nq + i] = 1.0;
+            s[at(i, i)] = 1.0;
         }
-        self.b.for_each(|i, j, v| s[i * nq + j] -= gh * v);
-        self.a.for_each(|i, j, v| s[i * nq + j] -= gh2 * v);
+        self.b.for_each(|i, j, v| s[at(i, j)] -= gh * v);
+        self.a.for_each(|i, j, v| s[at(i, j)] -= gh2 * v);
         for bl in &mut self.blocks {
             // R_zz^-1, padded to 3 x 3 with the identity
             let mut m = nalgebra::Matrix3::<f64>::identity();
@@ -428,12 +495,13 @@ impl ReducedLu {
             for (&i, c) in bl.rows.iter().zip(&bl.c) {
                 for (&j, z) in bl.cols.iter().zip(&bl.z) {
                     let cz: f64 = (0..bl.n).map(|a| c[a] * z[a]).sum();
-                    s[i * nq + j] += gh * cz;
+                    s[at(i, j)] += gh * cz;
                 }
             }
         }
         self.gh = gh;
         self.lu.factorise();
+        log::trace!("Schur complement factors: density {:.3}", self.lu.density());
     }
 
     /// Solves W k = r in place.
@@ -457,7 +525,14 @@ impl ReducedLu {
                 self.bv[i] += gh * cy;
             }
         }
-        if self.lu.solve_mut(self.bv.as_mut_slice()) {
+        for i in 0..nq {
+            self.pv[ELIMINATION[i]] = self.bv[i];
+        }
+        let solved = self.lu.solve_mut(&mut self.pv);
+        for i in 0..nq {
+            self.bv[i] = self.pv[ELIMINATION[i]];
+        }
+        if solved {
             for bl in &self.blocks {
                 for (&j, z) in bl.cols.iter().zip(&bl.z) {
                     for a in 0..bl.n {

@@ -636,9 +636,16 @@ fn a_yaw_table_is_the_plain_table_at_zero_yaw() {
     };
     let (ha, hb) = (go(&plain, &ta), go(&yawed, &tb));
     assert_eq!(ha.rows.len(), hb.rows.len());
-    // the wheelsets' yaw stays at round-off level (1e-19 rad): the runs agree to round-off
+    // the wheelsets' yaw stays at round-off level (1e-19 rad): the runs agree to round-off (relative to the column's
+    // largest value, at least 1 in its unit; for forces at least 1 kN: a force below a micronewton is round-off
+    // beside wheel loads of 1e5 N)
     for c in 0..ha.header.len() {
-        let scale = ha.rows.iter().fold(1.0f64, |m, r| m.max(r[c].abs()));
+        let floor: f64 = if ha.header[c].ends_with("_N") {
+            1e3
+        } else {
+            1.0
+        };
+        let scale = ha.rows.iter().fold(floor, |m, r| m.max(r[c].abs()));
         let diff = ha
             .rows
             .iter()

@@ -234,7 +234,7 @@ fn linear(
     let (a, b) = (patch.a_ref * s, patch.b_ref * s);
     let g = patch.material.shear();
     let ab = a * b;
-    let ab15 = ab.powf(1.5);
+    let ab15 = ab * ab.sqrt();
     let ab2 = ab * ab;
     let f = [
         -g * ab * k.c11 * xi.xi_x,

@@ -153,12 +153,19 @@ pub fn hertz_constant(a_long: f64, b_lat: f64, mat: &Material) -> f64 {
 /// Paper eq. 14: the normal force for a dynamic penetration `q_d` (m, positive into the rail) on top of the static
 /// load `n0` (N): `N = (n0^(2/3) + K_h^(2/3) q_d)^(3/2)`, zero when the wheel lifts off. Returns (N, dN/dq_d).
 pub fn normal_force(n0: f64, k_hertz: f64, q_d: f64) -> (f64, f64) {
-    let kh23 = k_hertz.powf(2.0 / 3.0);
-    let base = n0.max(0.0).powf(2.0 / 3.0) + kh23 * q_d;
+    let c = k_hertz.cbrt();
+    normal_force_23(n0.max(0.0).cbrt().powi(2), c * c, q_d)
+}
+
+/// [`normal_force`] from `n0^(2/3)` and `K_h^(2/3)` (the hot path keeps them: no fractional powers per call).
+#[inline]
+pub fn normal_force_23(n0_23: f64, kh23: f64, q_d: f64) -> (f64, f64) {
+    let base = n0_23 + kh23 * q_d;
     if base <= 0.0 {
         return (0.0, 0.0);
     }
-    (base.powf(1.5), 1.5 * base.sqrt() * kh23)
+    let r = base.sqrt();
+    (base * r, 1.5 * r * kh23)
 }
 
 /// Paper eq. 15: semi-axes scaled from their static values (a0, b0 at load n0) to load `n`: `(n/n0)^(1/3)`.

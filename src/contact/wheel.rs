@@ -6,6 +6,9 @@ use super::creep::{self, ContactPatch, CreepForces, CreepLaw, Creepages, WheelKi
 use super::hertz::{self, Material};
 use super::table::{ContactTable, SideValues, TableError, TableInterp, YawInterp, N_REF};
 
+/// `N_REF^(2/3)`: `K_h^(2/3) = N_REF^(2/3) / approach` for the table's approach at `N_REF`.
+const N_REF_23: f64 = 2154.434690031883;
+
 /// Which wheel of the wheelset.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Side {
@@ -96,8 +99,10 @@ impl WheelContact {
             Side::Left => t.left,
             Side::Right => t.right,
         };
-        let k_h = N_REF / c.approach.0.powf(1.5);
-        let (normal, dnormal_dpen) = hertz::normal_force(inp.static_load, k_h, inp.penetration);
+        // K_h = N_REF / approach^(3/2), so K_h^(2/3) = N_REF^(2/3) / approach
+        let kh23 = N_REF_23 / c.approach.0;
+        let n0 = inp.static_load.max(0.0).cbrt();
+        let (normal, dnormal_dpen) = hertz::normal_force_23(n0 * n0, kh23, inp.penetration);
         let kin = WheelKinematics {
             speed: inp.speed,
             r0: inp.r0,
@@ -127,5 +132,15 @@ impl WheelContact {
             creepages,
             forces,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_constant_is_n_ref_to_the_two_thirds() {
+        assert!((N_REF_23 - N_REF.powf(2.0 / 3.0)).abs() <= 1e-15 * N_REF_23);
     }
 }
