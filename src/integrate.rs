@@ -144,12 +144,11 @@ impl Csr {
     /// y = beta y + alpha M x
     #[inline]
     fn gemv(&self, y: &mut DVector<f64>, alpha: f64, x: &DVector<f64>, beta: f64) {
-        for i in 0..self.start.len() - 1 {
-            let mut acc = 0.0;
-            for k in self.start[i]..self.start[i + 1] {
-                acc += self.val[k] * x[self.col[k]];
-            }
-            y[i] = beta * y[i] + alpha * acc;
+        let x = x.as_slice();
+        for (yi, w) in y.as_mut_slice().iter_mut().zip(self.start.windows(2)) {
+            let (a, e) = (w[0], w[1]);
+            let acc = sparse_dot(&self.val[a..e], &self.col[a..e], x);
+            *yi = beta * *yi + alpha * acc;
         }
     }
 }
