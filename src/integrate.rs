@@ -370,18 +370,28 @@ impl ReducedLu {
     fn new(jac: &DMatrix<f64>, gh: f64) -> ReducedLu {
         let nq = N_DOF;
         let nz = N_X - 2 * nq;
-        let empty = || Csr {
-            start: Vec::new(),
-            col: Vec::new(),
-            val: Vec::new(),
+        // every buffer at its largest size at once: refactorisations never allocate
+        let empty = |nrow: usize, ncol: usize| Csr {
+            start: Vec::with_capacity(nrow + 1),
+            col: Vec::with_capacity(nrow * ncol),
+            val: Vec::with_capacity(nrow * ncol),
+        };
+        let block = || Block {
+            rows: Vec::with_capacity(nq),
+            c: Vec::with_capacity(nq),
+            cols: Vec::with_capacity(nq),
+            e: Vec::with_capacity(nq),
+            dd: Vec::with_capacity(nq),
+            z: Vec::with_capacity(nq),
+            ..Block::default()
         };
         let mut r = ReducedLu {
             gh,
             lu: SmallLu::new(nq),
-            a: empty(),
-            b: empty(),
-            d: empty(),
-            blocks: FRICTION_BLOCKS.iter().map(|_| Block::default()).collect(),
+            a: empty(nq, nq),
+            b: empty(nq, nq),
+            d: empty(nz, nq),
+            blocks: FRICTION_BLOCKS.iter().map(|_| block()).collect(),
             rq: DVector::zeros(nq),
             bv: DVector::zeros(nq),
             bz: DVector::zeros(nz),
