@@ -708,6 +708,28 @@ impl Problem for System {
         Ok(System::jacobian(self, t, x, jac)?)
     }
 
+    /// The forward difference of the default, skipped where the wagon's inputs do not change over it (straight or
+    /// constant curve without irregularities): there the difference is exactly zero, and a right-hand side is saved.
+    fn time_derivative(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        f0: &[f64],
+        h: f64,
+        ft: &mut [f64],
+    ) -> Result<usize, IntegrationError> {
+        let dt_ft = 1e-6_f64.max(1e-3 * h);
+        if self.same_inputs(t, t + dt_ft) {
+            ft.fill(0.0);
+            return Ok(0);
+        }
+        System::rhs(self, t + dt_ft, x, ft, false)?;
+        for (d, f) in ft.iter_mut().zip(f0) {
+            *d = (*d - f) / dt_ft;
+        }
+        Ok(1)
+    }
+
     fn atol(&self, i: usize, opts: &Options) -> f64 {
         if i < N_DOF {
             opts.atol_pos

@@ -548,6 +548,24 @@ impl System {
         ti
     }
 
+    /// True when F(t1, x) = F(t0, x) for every x: F depends on time only through the track inputs at the bodies'
+    /// stations, the rail irregularities under the wheelsets and the frame's speed, so when these are the same at
+    /// both times (straight or constant curve, no irregularity there, no ramp) the system is autonomous between them.
+    pub fn same_inputs(&self, t0: f64, t1: f64) -> bool {
+        if self.speed_at(t0) != self.speed_at(t1)
+            || self.track_inputs(t0).0 != self.track_inputs(t1).0
+        {
+            return false;
+        }
+        self.wheelset_body.iter().all(|&b| {
+            let (a, c) = (
+                self.cfg.irregularities.rails(self.station(b, t0)),
+                self.cfg.irregularities.rails(self.station(b, t1)),
+            );
+            (a.left_y, a.left_z, a.right_y, a.right_z) == (c.left_y, c.left_z, c.right_y, c.right_z)
+        })
+    }
+
     /// The wheel/rail generalised forces of wheelset `ws` (both wheels) at its coordinates, added into `out`
     /// (length N_DOF); uses self.e / self.e_dot / self.g, which must be current for that q.
     #[allow(clippy::too_many_arguments)] // the state, the track and the output buffer of one evaluation
