@@ -108,6 +108,7 @@ pub struct Wagon {
     w_forces_jac: Box<[f64; gen::forces_jac::N_WORK]>,
     w_elements: Box<[f64; gen::elements::N_WORK]>,
     w_elements_jac: Box<[f64; gen::elements_jac::N_WORK]>,
+    w_rhs_terms: Box<[f64; gen::rhs_terms::N_WORK]>,
     w_energy: Box<[f64; gen::energy::N_WORK]>,
     params: Params,
 }
@@ -136,6 +137,7 @@ impl Wagon {
             w_forces_jac: Box::new([0.0; gen::forces_jac::N_WORK]),
             w_elements: Box::new([0.0; gen::elements::N_WORK]),
             w_elements_jac: Box::new([0.0; gen::elements_jac::N_WORK]),
+            w_rhs_terms: Box::new([0.0; gen::rhs_terms::N_WORK]),
             w_energy: Box::new([0.0; gen::energy::N_WORK]),
             params: params.clone(),
         }
@@ -254,6 +256,43 @@ impl Wagon {
             .try_into()
             .expect("pattern of de/dq");
         j::eval(q, &track.0, &self.p, a, &mut self.w_elements_jac);
+    }
+
+    /// [`Wagon::forces`], [`Wagon::elements`] and [`Wagon::elements_jac`] at once (the generated `rhs_terms`: the
+    /// rotations and frames they share are computed once).
+    #[allow(clippy::too_many_arguments)]
+    pub fn rhs_terms(
+        &mut self,
+        q: &[f64; N_DOF],
+        qd: &[f64; N_DOF],
+        track: &TrackInputs,
+        speed: f64,
+        f: &mut [f64; N_DOF],
+        e: &mut [f64; N_ELEMENTS],
+        e_dot: &mut [f64; N_ELEMENTS],
+        g: &mut Sparse,
+    ) {
+        use gen::rhs_terms as r;
+        // G has the pattern of `elements_jac` (both are de/dq of the same expressions)
+        const _: () = assert!(r::DE_DQ_NNZ == gen::elements_jac::DE_DQ_NNZ);
+        debug_assert!(r::DE_DQ_ROW == gen::elements_jac::DE_DQ_ROW);
+        let a: &mut [f64; r::DE_DQ_NNZ] = g
+            .values
+            .as_mut_slice()
+            .try_into()
+            .expect("pattern of de/dq");
+        r::eval(
+            q,
+            qd,
+            &track.0,
+            &[speed],
+            &self.p,
+            f,
+            e,
+            e_dot,
+            a,
+            &mut self.w_rhs_terms,
+        );
     }
 
     /// (kinetic energy, potential energy of the smooth model) in J. The potential holds the springs and the

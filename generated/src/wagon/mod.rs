@@ -6,6 +6,7 @@ pub mod forces;
 pub mod forces_jac;
 pub mod elements;
 pub mod elements_jac;
+pub mod rhs_terms;
 pub mod energy;
 pub const BODIES: [&str; 11] = [
     "carbody",
@@ -234,17 +235,18 @@ pub const ELEMENTS_WHEELS: [&str; 8] = [
     "wheel_4L",
     "wheel_4R",
 ];
-pub const FUNCTIONS: [&str; 6] = [
+pub const FUNCTIONS: [&str; 7] = [
     "mass_matrix",
     "forces",
     "forces_jac",
     "elements",
     "elements_jac",
+    "rhs_terms",
     "energy",
 ];
 pub const GRAVITY: f64 = 9.81f64;
 pub const MODEL: &str = "wagon";
-pub const MODEL_SOURCES_SHA256: &str = "30402abaf1b41973b60c53fdf5b3b9c1ffe3f358c5af2b58095ead361c83a73b";
+pub const MODEL_SOURCES_SHA256: &str = "896c691b0857a5760a2caab1ed8007d0a636f977129a1d4907ff312bd7246ccd";
 /// The parameter vector `p`, in order: name (`section.key` of the TOML file), unit, constraint.
 pub const PARAMS: [crate::ParamInfo; 53] = [
     crate::ParamInfo {

@@ -9,7 +9,7 @@ pub const CASADI_VERSION: &str = "3.8.2";
 pub const DESCRIPTION: &str = "single conical wheelset on lateral and yaw springs, linear creep (model/threepiece_model/wheelset.py)";
 pub const FUNCTIONS: [&str; 3] = ["mass_matrix", "forces", "forces_jac"];
 pub const MODEL: &str = "wheelset";
-pub const MODEL_SOURCES_SHA256: &str = "30402abaf1b41973b60c53fdf5b3b9c1ffe3f358c5af2b58095ead361c83a73b";
+pub const MODEL_SOURCES_SHA256: &str = "896c691b0857a5760a2caab1ed8007d0a636f977129a1d4907ff312bd7246ccd";
 /// The parameter vector `p`, in order: name (`section.key` of the TOML file), unit, constraint.
 pub const PARAMS: [crate::ParamInfo; 9] = [
     crate::ParamInfo {
