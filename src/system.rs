@@ -316,6 +316,14 @@ impl System {
     /// Builds the system and its equilibrium state on the track at t = 0 (straight and level there).
     pub fn new(cfg: SystemConfig) -> Result<(System, Vec<f64>), SystemError> {
         let wagon = Wagon::new(&cfg.params);
+        log::debug!(
+            "generated right-hand side terms: {}",
+            if wagon.is_fixed() {
+                "the fixed-model build (the parameters are its values)"
+            } else {
+                "parametric"
+            }
+        );
         let p = &cfg.params;
         if let crate::friction::SideBearerKind::Gapped { .. } = cfg.friction.side_bearer.kind {
             let (kz, pre) = (
@@ -546,6 +554,12 @@ impl System {
             ti.0[4 * j + 3] = p.torsion;
         }
         ti
+    }
+
+    /// Selects the fixed-model build of the right-hand side's generated terms (when the vehicle's parameters are its
+    /// values; returns whether it is used) or the parametric code ([`Wagon::set_fixed`]).
+    pub fn set_fixed_model(&mut self, on: bool) -> bool {
+        self.wagon.set_fixed(on)
     }
 
     /// True when F(t1, x) = F(t0, x) for every x: F depends on time only through the track inputs at the bodies'

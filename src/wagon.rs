@@ -111,6 +111,15 @@ pub struct Wagon {
     w_rhs_terms: Box<[f64; gen::rhs_terms::N_WORK]>,
     w_energy: Box<[f64; gen::energy::N_WORK]>,
     params: Params,
+    /// the fixed-model build (`generated/src/wagon/fixed_loaded`, the parameters folded into constants) is used
+    /// for [`Wagon::rhs_terms`]: the parameters equal its values exactly
+    fixed: bool,
+}
+
+/// Whether [`Wagon::new`] may select the fixed-model build: yes unless the environment variable
+/// `THREEPIECE_FIXED` is `0` (for comparisons with the parametric code).
+fn fixed_allowed() -> bool {
+    std::env::var_os("THREEPIECE_FIXED").is_none_or(|v| v != "0")
 }
 
 impl Wagon {
@@ -140,7 +149,20 @@ impl Wagon {
             w_rhs_terms: Box::new([0.0; gen::rhs_terms::N_WORK]),
             w_energy: Box::new([0.0; gen::energy::N_WORK]),
             params: params.clone(),
+            fixed: fixed_allowed() && gen::fixed_loaded::matches(&params.values),
         }
+    }
+
+    /// True when [`Wagon::rhs_terms`] runs the fixed-model build (see [`Wagon::set_fixed`]).
+    pub fn is_fixed(&self) -> bool {
+        self.fixed
+    }
+
+    /// Selects the fixed-model build (when the parameters match it; returns whether it is used) or the parametric
+    /// functions.
+    pub fn set_fixed(&mut self, on: bool) -> bool {
+        self.fixed = on && gen::fixed_loaded::matches(&self.p[..]);
+        self.fixed
     }
 
     pub fn params(&self) -> &Params {
@@ -281,18 +303,32 @@ impl Wagon {
             .as_mut_slice()
             .try_into()
             .expect("pattern of de/dq");
-        r::eval(
-            q,
-            qd,
-            &track.0,
-            &[speed],
-            &self.p,
-            f,
-            e,
-            e_dot,
-            a,
-            &mut self.w_rhs_terms,
-        );
+        if self.fixed {
+            gen::fixed_loaded::rhs_terms::eval(
+                q,
+                qd,
+                &track.0,
+                &[speed],
+                f,
+                e,
+                e_dot,
+                a,
+                &mut self.w_rhs_terms,
+            );
+        } else {
+            r::eval(
+                q,
+                qd,
+                &track.0,
+                &[speed],
+                &self.p,
+                f,
+                e,
+                e_dot,
+                a,
+                &mut self.w_rhs_terms,
+            );
+        }
     }
 
     /// (kinetic energy, potential energy of the smooth model) in J. The potential holds the springs and the

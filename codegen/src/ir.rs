@@ -142,6 +142,52 @@ pub struct Function {
     pub source: PathBuf,
 }
 
+impl Function {
+    /// The function with input `name` replaced by the constants `values` (one per stored entry) and removed from
+    /// its inputs: the fixed-model build, in which rustc folds the parameters into the arithmetic.
+    pub fn fold_input(&self, name: &str, values: &[f64]) -> Result<Function, IrError> {
+        let bad = |expected: String| IrError::Field {
+            file: self.source.clone(),
+            field: format!("inputs.{name}"),
+            expected,
+        };
+        let idx = self
+            .inputs
+            .iter()
+            .position(|s| s.name == name)
+            .ok_or_else(|| bad("an input of this name".into()))?;
+        if self.inputs[idx].nnz != values.len() {
+            return Err(bad(format!(
+                "{} values for its {} entries",
+                self.inputs[idx].nnz, self.inputs[idx].nnz
+            )));
+        }
+        let instructions = self
+            .instructions
+            .iter()
+            .map(|ins| match *ins {
+                Instr::Input { out, input, nz } if input == idx => Instr::Const {
+                    out,
+                    value: values[nz],
+                },
+                Instr::Input { out, input, nz } if input > idx => Instr::Input {
+                    out,
+                    input: input - 1,
+                    nz,
+                },
+                ref other => other.clone(),
+            })
+            .collect();
+        let mut inputs = self.inputs.clone();
+        inputs.remove(idx);
+        Ok(Function {
+            inputs,
+            instructions,
+            ..self.clone()
+        })
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum IrError {
     #[error("{file}: cannot read: {source}")]
@@ -357,5 +403,64 @@ mod tests {
             ),
             "{err}"
         );
+    }
+
+    #[test]
+    fn folding_an_input_turns_its_reads_into_constants() {
+        let sp = |name: &str, nnz: usize| Sparsity {
+            name: name.into(),
+            nrow: nnz,
+            ncol: 1,
+            nnz,
+            colind: vec![0, nnz],
+            row: (0..nnz).collect(),
+        };
+        let f = Function {
+            name: "f".into(),
+            casadi_version: "x".into(),
+            n_work: 3,
+            inputs: vec![sp("x", 1), sp("p", 2), sp("y", 1)],
+            outputs: vec![sp("out", 1)],
+            instructions: vec![
+                Instr::Input {
+                    out: 0,
+                    input: 1,
+                    nz: 1,
+                },
+                Instr::Input {
+                    out: 1,
+                    input: 2,
+                    nz: 0,
+                },
+                Instr::Op {
+                    op: Op::Mul,
+                    out: 2,
+                    args: vec![0, 1],
+                },
+                Instr::Output {
+                    output: 0,
+                    nz: 0,
+                    arg: 2,
+                },
+            ],
+            source: PathBuf::from("t.json"),
+        };
+        let g = f.fold_input("p", &[3.0, 5.0]).unwrap();
+        assert_eq!(
+            g.inputs.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(),
+            ["x", "y"]
+        );
+        assert!(matches!(g.instructions[0], Instr::Const { out: 0, value } if value == 5.0));
+        // the input after p moves down
+        assert!(matches!(
+            g.instructions[1],
+            Instr::Input {
+                out: 1,
+                input: 1,
+                nz: 0
+            }
+        ));
+        assert!(f.fold_input("p", &[1.0]).is_err());
+        assert!(f.fold_input("q", &[1.0, 2.0]).is_err());
     }
 }

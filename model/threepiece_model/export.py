@@ -140,6 +140,10 @@ def sources_sha256():
     return h.hexdigest()
 
 
+# the functions of the right-hand side's hot path that a fixed-model build folds the parameters into
+FIXED_FUNCTIONS = ["rhs_terms"]
+
+
 def load_defaults(path, names):
     with open(path, "rb") as fh:
         data = tomllib.load(fh)
@@ -174,6 +178,13 @@ def main(argv=None):
     ap.add_argument("--out", required=True, help="folder for the IR files")
     ap.add_argument("--model", default="wagon", choices=["wagon", "wheelset", "opcheck"])
     ap.add_argument("--defaults", help="TOML parameter file around which golden points are drawn")
+    ap.add_argument(
+        "--fixed",
+        action="append",
+        default=[],
+        help="TOML parameter file whose values the generator folds into a fixed-model build of the hot-path "
+        "functions (repeatable; wagon only)",
+    )
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
     funcs, meta, names = build(a.model)
@@ -199,6 +210,14 @@ def main(argv=None):
         ir = export_function(f, a.model, defaults, rng, fixed)
         dump(ir, os.path.join(a.out, "%s__%s.json" % (a.model, f.name())))
         print("exported %s.%s: %d instructions" % (a.model, f.name(), f.n_instructions()), file=sys.stderr)
+    for path in a.fixed if names else []:
+        # the values of a parameter file, for the generator to fold into constants (the fixed-model build)
+        stem = os.path.splitext(os.path.basename(path))[0]
+        rel = os.path.relpath(os.path.abspath(path), root)
+        spec = {"model": a.model, "name": stem, "source": rel, "functions": FIXED_FUNCTIONS,
+                "input": "p", "values": [repr(x) for x in load_defaults(path, names)]}
+        dump(spec, os.path.join(a.out, "%s__fixed_%s.json" % (a.model, stem)))
+        print("exported %s: fixed build of %s with %s" % (a.model, ", ".join(FIXED_FUNCTIONS), rel), file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ pub mod elements;
 pub mod elements_jac;
 pub mod rhs_terms;
 pub mod energy;
+pub mod fixed_loaded;
 pub const BODIES: [&str; 11] = [
     "carbody",
     "bolster_1",
@@ -246,7 +247,7 @@ pub const FUNCTIONS: [&str; 7] = [
 ];
 pub const GRAVITY: f64 = 9.81f64;
 pub const MODEL: &str = "wagon";
-pub const MODEL_SOURCES_SHA256: &str = "896c691b0857a5760a2caab1ed8007d0a636f977129a1d4907ff312bd7246ccd";
+pub const MODEL_SOURCES_SHA256: &str = "6d41f8662e2bd946fee81e6d30595f16fd9b8225c593c1e18ad4455f57369699";
 /// The parameter vector `p`, in order: name (`section.key` of the TOML file), unit, constraint.
 pub const PARAMS: [crate::ParamInfo; 53] = [
     crate::ParamInfo {
@@ -884,4 +885,4 @@ pub mod element {
     pub const WHEELS: [usize; 8] = [72, 79, 86, 93, 100, 107, 114, 121];
 }
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
-pub const GENERATOR_FINGERPRINT: &str = "caf6f2e27c1adf78";
+pub const GENERATOR_FINGERPRINT: &str = "453f164e8434aab5";

@@ -9,7 +9,7 @@ pub const CASADI_VERSION: &str = "3.8.2";
 pub const DESCRIPTION: &str = "single conical wheelset on lateral and yaw springs, linear creep (model/threepiece_model/wheelset.py)";
 pub const FUNCTIONS: [&str; 3] = ["mass_matrix", "forces", "forces_jac"];
 pub const MODEL: &str = "wheelset";
-pub const MODEL_SOURCES_SHA256: &str = "896c691b0857a5760a2caab1ed8007d0a636f977129a1d4907ff312bd7246ccd";
+pub const MODEL_SOURCES_SHA256: &str = "6d41f8662e2bd946fee81e6d30595f16fd9b8225c593c1e18ad4455f57369699";
 /// The parameter vector `p`, in order: name (`section.key` of the TOML file), unit, constraint.
 pub const PARAMS: [crate::ParamInfo; 9] = [
     crate::ParamInfo {
@@ -100,4 +100,4 @@ pub mod param {
     pub const CREEP_F22: usize = 8;
 }
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
-pub const GENERATOR_FINGERPRINT: &str = "caf6f2e27c1adf78";
+pub const GENERATOR_FINGERPRINT: &str = "453f164e8434aab5";
