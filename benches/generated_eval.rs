@@ -64,11 +64,21 @@ fn main() {
         .filter(|a| !a.starts_with("--"))
         .collect();
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("generated/ir");
-    for name in ["forces", "forces_jac", "elements", "elements_jac"] {
+    for name in [
+        "forces",
+        "forces_jac",
+        "elements",
+        "elements_jac",
+        "forces_fixed",
+        "elements_fixed",
+        "elements_jac_fixed",
+    ] {
         if !filter.is_empty() && !filter.iter().any(|f| name.contains(f.as_str())) {
             continue;
         }
-        let text = std::fs::read_to_string(dir.join(format!("wagon__{name}.json"))).unwrap();
+        // the fixed-model build (params/loaded.toml folded in) is timed at the parametric function's golden point
+        let ir_name = name.trim_end_matches("_fixed");
+        let text = std::fs::read_to_string(dir.join(format!("wagon__{ir_name}.json"))).unwrap();
         let ir: serde_json::Value = serde_json::from_str(&text).unwrap();
         let inputs: Vec<Vec<f64>> = ir["golden"][0]["inputs"]
             .as_array()
@@ -134,6 +144,54 @@ fn main() {
                         &mut w,
                     )
                 })
+            }
+            "forces_fixed" => {
+                use gen::forces as f;
+                let (q, qd, tr, v, _) = args5::<
+                    { f::Q_LEN },
+                    { f::QD_LEN },
+                    { f::TRACK_LEN },
+                    { f::SPEED_LEN },
+                    { f::P_LEN },
+                >(&inputs);
+                let mut out = [0.0; f::F_NNZ];
+                let mut w = Box::new([0.0; gen::fixed_loaded::forces::N_WORK]);
+                time(|| {
+                    gen::fixed_loaded::forces::eval(
+                        black_box(&q),
+                        black_box(&qd),
+                        &tr,
+                        &v,
+                        &mut out,
+                        &mut w,
+                    )
+                })
+            }
+            "elements_fixed" => {
+                use gen::elements as f;
+                let q: [f64; f::Q_LEN] = inputs[0].clone().try_into().unwrap();
+                let qd: [f64; f::QD_LEN] = inputs[1].clone().try_into().unwrap();
+                let tr: [f64; f::TRACK_LEN] = inputs[2].clone().try_into().unwrap();
+                let (mut e, mut ed) = ([0.0; f::E_NNZ], [0.0; f::E_DOT_NNZ]);
+                let mut w = Box::new([0.0; gen::fixed_loaded::elements::N_WORK]);
+                time(|| {
+                    gen::fixed_loaded::elements::eval(
+                        black_box(&q),
+                        black_box(&qd),
+                        &tr,
+                        &mut e,
+                        &mut ed,
+                        &mut w,
+                    )
+                })
+            }
+            "elements_jac_fixed" => {
+                use gen::elements_jac as f;
+                let q: [f64; f::Q_LEN] = inputs[0].clone().try_into().unwrap();
+                let tr: [f64; f::TRACK_LEN] = inputs[1].clone().try_into().unwrap();
+                let mut g = Box::new([0.0; f::DE_DQ_NNZ]);
+                let mut w = Box::new([0.0; gen::fixed_loaded::elements_jac::N_WORK]);
+                time(|| gen::fixed_loaded::elements_jac::eval(black_box(&q), &tr, &mut g, &mut w))
             }
             _ => {
                 use gen::elements_jac as f;

@@ -701,16 +701,10 @@ impl System {
         let qd: &[f64; N_DOF] = x[N_DOF..2 * N_DOF].try_into().unwrap();
         let ti = self.track_inputs(t);
         let speed = self.speed_at(t);
-        self.wagon.rhs_terms(
-            q,
-            qd,
-            &ti,
-            speed,
-            &mut self.f,
-            &mut self.e,
-            &mut self.e_dot,
-            &mut self.g,
-        );
+        self.wagon.forces(q, qd, &ti, speed, &mut self.f);
+        self.wagon
+            .elements(q, qd, &ti, &mut self.e, &mut self.e_dot);
+        self.wagon.elements_jac(q, &ti, &mut self.g);
         let mut gen = self.f;
         if let Some(r) = &self.ramp {
             if speed > r.final_speed {

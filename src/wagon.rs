@@ -108,11 +108,10 @@ pub struct Wagon {
     w_forces_jac: Box<[f64; gen::forces_jac::N_WORK]>,
     w_elements: Box<[f64; gen::elements::N_WORK]>,
     w_elements_jac: Box<[f64; gen::elements_jac::N_WORK]>,
-    w_rhs_terms: Box<[f64; gen::rhs_terms::N_WORK]>,
     w_energy: Box<[f64; gen::energy::N_WORK]>,
     params: Params,
     /// the fixed-model build (`generated/src/wagon/fixed_loaded`, the parameters folded into constants) is used
-    /// for [`Wagon::rhs_terms`]: the parameters equal its values exactly
+    /// for [`Wagon::forces`], [`Wagon::elements`] and [`Wagon::elements_jac`]: the parameters equal its values
     fixed: bool,
 }
 
@@ -146,14 +145,13 @@ impl Wagon {
             w_forces_jac: Box::new([0.0; gen::forces_jac::N_WORK]),
             w_elements: Box::new([0.0; gen::elements::N_WORK]),
             w_elements_jac: Box::new([0.0; gen::elements_jac::N_WORK]),
-            w_rhs_terms: Box::new([0.0; gen::rhs_terms::N_WORK]),
             w_energy: Box::new([0.0; gen::energy::N_WORK]),
             params: params.clone(),
             fixed: fixed_allowed() && gen::fixed_loaded::matches(&params.values),
         }
     }
 
-    /// True when [`Wagon::rhs_terms`] runs the fixed-model build (see [`Wagon::set_fixed`]).
+    /// True when the right-hand side's functions run the fixed-model build (see [`Wagon::set_fixed`]).
     pub fn is_fixed(&self) -> bool {
         self.fixed
     }
@@ -221,7 +219,11 @@ impl Wagon {
         speed: f64,
         f: &mut [f64; N_DOF],
     ) {
-        gen::forces::eval(q, qd, &track.0, &[speed], &self.p, f, &mut self.w_forces);
+        if self.fixed {
+            gen::fixed_loaded::forces::eval(q, qd, &track.0, &[speed], f, &mut self.w_forces);
+        } else {
+            gen::forces::eval(q, qd, &track.0, &[speed], &self.p, f, &mut self.w_forces);
+        }
     }
 
     /// df/dq and df/dqd (sparse, over the patterns of [`Wagon::new_df_dq`] and [`Wagon::new_df_dqd`]).
@@ -266,7 +268,11 @@ impl Wagon {
         e: &mut [f64; N_ELEMENTS],
         e_dot: &mut [f64; N_ELEMENTS],
     ) {
-        gen::elements::eval(q, qd, &track.0, &self.p, e, e_dot, &mut self.w_elements);
+        if self.fixed {
+            gen::fixed_loaded::elements::eval(q, qd, &track.0, e, e_dot, &mut self.w_elements);
+        } else {
+            gen::elements::eval(q, qd, &track.0, &self.p, e, e_dot, &mut self.w_elements);
+        }
     }
 
     /// G = de/dq (sparse, over the pattern of [`Wagon::new_de_dq`]).
@@ -277,57 +283,10 @@ impl Wagon {
             .as_mut_slice()
             .try_into()
             .expect("pattern of de/dq");
-        j::eval(q, &track.0, &self.p, a, &mut self.w_elements_jac);
-    }
-
-    /// [`Wagon::forces`], [`Wagon::elements`] and [`Wagon::elements_jac`] at once (the generated `rhs_terms`: the
-    /// rotations and frames they share are computed once).
-    #[allow(clippy::too_many_arguments)]
-    pub fn rhs_terms(
-        &mut self,
-        q: &[f64; N_DOF],
-        qd: &[f64; N_DOF],
-        track: &TrackInputs,
-        speed: f64,
-        f: &mut [f64; N_DOF],
-        e: &mut [f64; N_ELEMENTS],
-        e_dot: &mut [f64; N_ELEMENTS],
-        g: &mut Sparse,
-    ) {
-        use gen::rhs_terms as r;
-        // G has the pattern of `elements_jac` (both are de/dq of the same expressions)
-        const _: () = assert!(r::DE_DQ_NNZ == gen::elements_jac::DE_DQ_NNZ);
-        debug_assert!(r::DE_DQ_ROW == gen::elements_jac::DE_DQ_ROW);
-        let a: &mut [f64; r::DE_DQ_NNZ] = g
-            .values
-            .as_mut_slice()
-            .try_into()
-            .expect("pattern of de/dq");
         if self.fixed {
-            gen::fixed_loaded::rhs_terms::eval(
-                q,
-                qd,
-                &track.0,
-                &[speed],
-                f,
-                e,
-                e_dot,
-                a,
-                &mut self.w_rhs_terms,
-            );
+            gen::fixed_loaded::elements_jac::eval(q, &track.0, a, &mut self.w_elements_jac);
         } else {
-            r::eval(
-                q,
-                qd,
-                &track.0,
-                &[speed],
-                &self.p,
-                f,
-                e,
-                e_dot,
-                a,
-                &mut self.w_rhs_terms,
-            );
+            j::eval(q, &track.0, &self.p, a, &mut self.w_elements_jac);
         }
     }
 

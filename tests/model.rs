@@ -317,9 +317,9 @@ fn free_vibration_conserves_energy_without_damping() {
     );
 }
 
-/// The fixed-model build (params/loaded.toml folded into the generated right-hand side terms) gives what the
-/// parametric code gives: at random states, and over a run of case 4.2 (within 1e-12, relative to each quantity's
-/// largest value; rustc folds IEEE operations exactly, so in practice bit for bit).
+/// The fixed-model build (params/loaded.toml folded into the generated forces, element kinematics and G) gives
+/// what the parametric code gives: at random states, and over a run of case 4.2 (within 1e-12, relative to each
+/// quantity's largest value; rustc folds IEEE operations exactly, so in practice bit for bit).
 #[test]
 fn the_fixed_model_build_equals_the_parametric_code() {
     use threepiece::layout::{N_DOF, N_ELEMENTS};
@@ -339,6 +339,10 @@ fn the_fixed_model_build_equals_the_parametric_code() {
         rng ^= rng << 17;
         (rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5
     };
+    let close = |x: &[f64], y: &[f64]| {
+        let scale = y.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
+        x.iter().zip(y).all(|(u, v)| (u - v).abs() <= 1e-12 * scale)
+    };
     for _ in 0..20 {
         let q: [f64; N_DOF] = std::array::from_fn(|_| 0.02 * next());
         let qd: [f64; N_DOF] = std::array::from_fn(|_| 0.5 * next());
@@ -346,85 +350,29 @@ fn the_fixed_model_build_equals_the_parametric_code() {
             TrackInputs::uniform(next() / 300.0, 0.1 * next(), 1e-3 * next(), 1e-4 * next());
         let speed = 20.0 + 10.0 * next();
         let mut a = ([0.0; N_DOF], [0.0; N_ELEMENTS], [0.0; N_ELEMENTS]);
-        let mut b = ([0.0; N_DOF], [0.0; N_ELEMENTS], [0.0; N_ELEMENTS]);
-        w.set_fixed(true);
-        w.rhs_terms(
-            &q,
-            &qd,
-            &track,
-            speed,
-            &mut a.0,
-            &mut a.1,
-            &mut a.2,
-            &mut g_fixed,
-        );
-        w.set_fixed(false);
-        w.rhs_terms(
-            &q,
-            &qd,
-            &track,
-            speed,
-            &mut b.0,
-            &mut b.1,
-            &mut b.2,
-            &mut g_param,
-        );
-        let close = |x: &[f64], y: &[f64]| {
-            let scale = y.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
-            x.iter().zip(y).all(|(u, v)| (u - v).abs() <= 1e-12 * scale)
-        };
+        let mut b = a;
+        for (fixed, out, g) in [(true, &mut a, &mut g_fixed), (false, &mut b, &mut g_param)] {
+            w.set_fixed(fixed);
+            w.forces(&q, &qd, &track, speed, &mut out.0);
+            w.elements(&q, &qd, &track, &mut out.1, &mut out.2);
+            w.elements_jac(&q, &track, g);
+        }
         assert!(close(&a.0, &b.0) && close(&a.1, &b.1) && close(&a.2, &b.2));
         assert!(close(&g_fixed.values, &g_param.values));
     }
     // the generated functions themselves: the fixed build with its folded values against the parametric one fed
-    // the same values
+    // the same values, bit for bit
     {
-        use threepiece_generated::wagon::{fixed_loaded, rhs_terms};
+        use threepiece_generated::wagon::{fixed_loaded, forces};
         assert_eq!(&fixed_loaded::P[..], &params.values[..]);
         let q: [f64; N_DOF] = std::array::from_fn(|_| 0.02 * next());
         let qd: [f64; N_DOF] = std::array::from_fn(|_| 0.5 * next());
         let tr: [f64; 44] = std::array::from_fn(|_| 1e-3 * next());
-        let mut a = (
-            [0.0; N_DOF],
-            [0.0; N_ELEMENTS],
-            [0.0; N_ELEMENTS],
-            [0.0; rhs_terms::DE_DQ_NNZ],
-        );
-        let mut b = a;
-        fixed_loaded::rhs_terms::eval(
-            &q,
-            &qd,
-            &tr,
-            &[20.0],
-            &mut a.0,
-            &mut a.1,
-            &mut a.2,
-            &mut a.3,
-            &mut [],
-        );
-        rhs_terms::eval(
-            &q,
-            &qd,
-            &tr,
-            &[20.0],
-            &fixed_loaded::P,
-            &mut b.0,
-            &mut b.1,
-            &mut b.2,
-            &mut b.3,
-            &mut [],
-        );
-        assert!(a
-            .0
-            .iter()
-            .chain(&a.1)
-            .chain(&a.2)
-            .chain(&a.3)
-            .any(|v| *v != 0.0));
-        assert!(
-            a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3,
-            "bit for bit"
-        );
+        let (mut a, mut b) = ([0.0; N_DOF], [0.0; N_DOF]);
+        fixed_loaded::forces::eval(&q, &qd, &tr, &[20.0], &mut a, &mut []);
+        forces::eval(&q, &qd, &tr, &[20.0], &fixed_loaded::P, &mut b, &mut []);
+        assert!(a.iter().any(|v| *v != 0.0));
+        assert_eq!(a, b, "bit for bit");
     }
     // another vehicle does not match the build
     let mut e = Wagon::new(&threepiece::params::Params::empty());

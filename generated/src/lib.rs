@@ -87,7 +87,7 @@ impl FunctionInfo {
     }
 }
 /// Every generated function.
-pub static FUNCTIONS: [FunctionInfo; 11] = [
+pub static FUNCTIONS: [FunctionInfo; 10] = [
     crate::FunctionInfo {
         model: "opcheck",
         name: "ops",
@@ -141,15 +141,6 @@ pub static FUNCTIONS: [FunctionInfo; 11] = [
         n_work: wagon::elements_jac::N_WORK,
         n_ops: wagon::elements_jac::N_OPS,
         eval: wagon::elements_jac::eval_dyn,
-    },
-    crate::FunctionInfo {
-        model: "wagon",
-        name: "rhs_terms",
-        inputs: &wagon::rhs_terms::INPUTS,
-        outputs: &wagon::rhs_terms::OUTPUTS,
-        n_work: wagon::rhs_terms::N_WORK,
-        n_ops: wagon::rhs_terms::N_OPS,
-        eval: wagon::rhs_terms::eval_dyn,
     },
     crate::FunctionInfo {
         model: "wagon",

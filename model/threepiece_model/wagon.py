@@ -396,15 +396,6 @@ class Wagon:
                 "elements", [q, qd, tr, p], cse([e, edot]), ["q", "qd", "track", "p"], ["e", "e_dot"]
             ),
             ca.Function("elements_jac", [q, tr, p], [cse(ca.jacobian(e, q))], ["q", "track", "p"], ["de_dq"]),
-            # what every right-hand side needs, in one function: the body rotations and track frames (their sines
-            # and cosines) are computed once for the forces, the element kinematics and G
-            ca.Function(
-                "rhs_terms",
-                [q, qd, tr, v, p],
-                cse([self.force, e, edot, ca.jacobian(e, q)]),
-                ["q", "qd", "track", "speed", "p"],
-                ["f", "e", "e_dot", "de_dq"],
-            ),
             ca.Function(
                 "energy",
                 [q, qd, tr, v, p],

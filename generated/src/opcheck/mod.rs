@@ -6,6 +6,6 @@ pub const CASADI_VERSION: &str = "3.8.2";
 pub const DESCRIPTION: &str = "every supported CasADi operation, for the semantics test";
 pub const FUNCTIONS: [&str; 1] = ["ops"];
 pub const MODEL: &str = "opcheck";
-pub const MODEL_SOURCES_SHA256: &str = "6d41f8662e2bd946fee81e6d30595f16fd9b8225c593c1e18ad4455f57369699";
+pub const MODEL_SOURCES_SHA256: &str = "e748d7096de3a3a314996bc0d76374678da9d6a2ef259fa40152b54d9978ca4e";
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
 pub const GENERATOR_FINGERPRINT: &str = "453f164e8434aab5";

@@ -6,7 +6,6 @@ pub mod forces;
 pub mod forces_jac;
 pub mod elements;
 pub mod elements_jac;
-pub mod rhs_terms;
 pub mod energy;
 pub mod fixed_loaded;
 pub const BODIES: [&str; 11] = [
@@ -236,18 +235,17 @@ pub const ELEMENTS_WHEELS: [&str; 8] = [
     "wheel_4L",
     "wheel_4R",
 ];
-pub const FUNCTIONS: [&str; 7] = [
+pub const FUNCTIONS: [&str; 6] = [
     "mass_matrix",
     "forces",
     "forces_jac",
     "elements",
     "elements_jac",
-    "rhs_terms",
     "energy",
 ];
 pub const GRAVITY: f64 = 9.81f64;
 pub const MODEL: &str = "wagon";
-pub const MODEL_SOURCES_SHA256: &str = "6d41f8662e2bd946fee81e6d30595f16fd9b8225c593c1e18ad4455f57369699";
+pub const MODEL_SOURCES_SHA256: &str = "e748d7096de3a3a314996bc0d76374678da9d6a2ef259fa40152b54d9978ca4e";
 /// The parameter vector `p`, in order: name (`section.key` of the TOML file), unit, constraint.
 pub const PARAMS: [crate::ParamInfo; 53] = [
     crate::ParamInfo {

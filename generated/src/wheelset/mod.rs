@@ -9,7 +9,7 @@ pub const CASADI_VERSION: &str = "3.8.2";
 pub const DESCRIPTION: &str = "single conical wheelset on lateral and yaw springs, linear creep (model/threepiece_model/wheelset.py)";
 pub const FUNCTIONS: [&str; 3] = ["mass_matrix", "forces", "forces_jac"];
 pub const MODEL: &str = "wheelset";
-pub const MODEL_SOURCES_SHA256: &str = "6d41f8662e2bd946fee81e6d30595f16fd9b8225c593c1e18ad4455f57369699";
+pub const MODEL_SOURCES_SHA256: &str = "e748d7096de3a3a314996bc0d76374678da9d6a2ef259fa40152b54d9978ca4e";
 /// The parameter vector `p`, in order: name (`section.key` of the TOML file), unit, constraint.
 pub const PARAMS: [crate::ParamInfo; 9] = [
     crate::ParamInfo {
