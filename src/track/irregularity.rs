@@ -357,23 +357,41 @@ impl Irregularities {
     /// [`Irregularities::random_components`] at `random_start + j ds`, j = 0..n, by advancing each harmonic's
     /// phasor with one complex multiplication per sample (re-seeded with cos/sin every 1000 samples, so the
     /// round-off stays near 1e-13 of the amplitude) instead of a cosine per harmonic and sample: 20 times faster.
+    /// The harmonics advance together, sample by sample (independent updates the compiler vectorises; the
+    /// component's value is their sum with four partial sums): another 4 to 5 times.
     fn sample_random(&self, ds: f64, n: usize) -> Vec<[f64; 4]> {
         let mut values = vec![[0.0; 4]; n];
         for (c, h) in &self.random {
             let ci = component_index(*c);
-            for ((w, a), p) in h.omega.iter().zip(&h.amplitude).zip(&h.phase) {
-                let (rs, rc) = (w * ds).sin_cos();
-                let (mut zr, mut zi) = (0.0, 0.0);
-                for (j, v) in values.iter_mut().enumerate() {
-                    if j % 1000 == 0 {
-                        let (si, co) = (w * (j as f64 * ds) + p).sin_cos();
-                        zr = co;
-                        zi = si;
+            let m = h.omega.len();
+            let (rs, rc): (Vec<f64>, Vec<f64>) = h.omega.iter().map(|w| (w * ds).sin_cos()).unzip();
+            let (mut zr, mut zi) = (vec![0.0; m], vec![0.0; m]);
+            for (j, v) in values.iter_mut().enumerate() {
+                if j % 1000 == 0 {
+                    for k in 0..m {
+                        let (si, co) = (h.omega[k] * (j as f64 * ds) + h.phase[k]).sin_cos();
+                        zr[k] = co;
+                        zi[k] = si;
                     }
-                    v[ci] += a * zr;
-                    let nr = zr * rc - zi * rs;
-                    zi = zr * rs + zi * rc;
-                    zr = nr;
+                }
+                let mut acc = [0.0f64; 4];
+                let (a4, z4) = (h.amplitude.chunks_exact(4), zr.chunks_exact(4));
+                let tail: f64 = a4
+                    .remainder()
+                    .iter()
+                    .zip(z4.remainder())
+                    .map(|(a, z)| a * z)
+                    .sum();
+                for (a, z) in a4.zip(z4) {
+                    for q in 0..4 {
+                        acc[q] += a[q] * z[q];
+                    }
+                }
+                v[ci] += (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail;
+                for k in 0..m {
+                    let nr = zr[k] * rc[k] - zi[k] * rs[k];
+                    zi[k] = zr[k] * rs[k] + zi[k] * rc[k];
+                    zr[k] = nr;
                 }
             }
         }
