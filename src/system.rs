@@ -592,20 +592,26 @@ impl System {
         qd: &[f64],
         out: &mut [f64],
         observe: bool,
+        table: Option<&crate::contact::table::Interpolated>,
     ) -> Result<(), SystemError> {
         let b = self.wheelset_body[ws];
         let qd_ws = &qd[6 * b..6 * b + 6];
         let s_ws = self.station(b, t);
         let rails = self.cfg.irregularities.rails(s_ws);
         let y_rel = q[6 * b + 1] - rails.alignment();
-        let tab = self
-            .contact
-            .table_at(y_rel, q[6 * b + 5])
-            .map_err(|error| SystemError::Contact {
-                error,
-                wheelset: ws + 1,
-                t,
-            })?;
+        // the table at the wheelset's shift and yaw, unless the caller has it (the Jacobian's differences in the
+        // other coordinates)
+        let tab = match table {
+            Some(t) => *t,
+            None => self
+                .contact
+                .table_at(y_rel, q[6 * b + 5])
+                .map_err(|error| SystemError::Contact {
+                    error,
+                    wheelset: ws + 1,
+                    t,
+                })?,
+        };
         let (b0, r0) = (self.b0, self.r0);
         let (eqz, eqr) = self.eq_ref[ws];
         let dz = (q[6 * b + 2] - eqz) - (tab.z.0 - self.table_ref.0) - rails.vertical();
@@ -807,7 +813,7 @@ impl System {
         self.g.mul_t_add(-1.0, &fe, &mut gen);
         let mut contact = [0.0; N_DOF];
         for ws in 0..4 {
-            self.wheelset_contact(t, ws, &ti, q, qd, &mut contact, observe)?;
+            self.wheelset_contact(t, ws, &ti, q, qd, &mut contact, observe, None)?;
         }
         let m = *self.wagon.mass_diag();
         for i in 0..N_DOF {
@@ -987,8 +993,19 @@ impl System {
         for ws in 0..4 {
             let b = self.wheelset_body[ws];
             let wheels = [self.layout.wheels[2 * ws], self.layout.wheels[2 * ws + 1]];
+            // the table at the state: the differences in any coordinate but the shift and the yaw look up the same
+            let rails = self.cfg.irregularities.rails(self.station(b, t));
+            let tab0 = self
+                .contact
+                .table_at(q[6 * b + 1] - rails.alignment(), q[6 * b + 5])
+                .map_err(|error| SystemError::Contact {
+                    error,
+                    wheelset: ws + 1,
+                    t,
+                })?;
             for col in (6 * b..6 * b + 6).chain(N_DOF + 6 * b..N_DOF + 6 * b + 6) {
                 let h = if col < N_DOF { 1e-7 } else { 1e-6 };
+                let same_table = col != 6 * b + 1 && col != 6 * b + 5;
                 let gcol = if col < N_DOF { col } else { col - N_DOF };
                 let mut fp = [0.0; N_DOF];
                 let mut fm = [0.0; N_DOF];
@@ -1012,7 +1029,16 @@ impl System {
                     } else {
                         xqd[col - N_DOF] += sgn * h;
                     }
-                    self.wheelset_contact(t, ws, &ti, &xq, &xqd, out, false)?;
+                    self.wheelset_contact(
+                        t,
+                        ws,
+                        &ti,
+                        &xq,
+                        &xqd,
+                        out,
+                        false,
+                        same_table.then_some(&tab0),
+                    )?;
                 }
                 for i in 6 * b..6 * b + 6 {
                     jac[(N_DOF + i, col)] += (fp[i] - fm[i]) / (2.0 * h) / m[i];

@@ -48,7 +48,9 @@ fn digest(text: &str) -> String {
 /// Regression guard: `tests/data/scenario_debug/<name>.txt` holds `format!("{:?}", scenario)` of every built-in case
 /// and shipped scenario file as the hand-written `toml::Table` parser gave it, captured before the serde rewrite
 /// (`SCENARIO_DEBUG_WRITE=1` rewrites them; do so only for a deliberate change of a case). The parser must give the
-/// same scenario, field for field, bit for bit.
+/// same scenario, field for field, bit for bit. Rewritten once since, for 4.2 alone: issue 13 sums the FRA
+/// harmonics in another order (a round-off change of the sampled irregularity; `phasor_sampling_equals_the_cosine_sums`
+/// checks the values against the cosine sums).
 #[test]
 fn shipped_scenarios_parse_as_before() {
     let write = std::env::var_os("SCENARIO_DEBUG_WRITE").is_some();
