@@ -625,6 +625,28 @@ impl WSolver for ReducedLu {
     }
 }
 
+/// The time step of [`forward_difference`] for a step of size `h`.
+fn ft_step(h: f64) -> f64 {
+    1e-6_f64.max(1e-3 * h)
+}
+
+/// `ft = (F(t + d, x) - f0) / d` with `d = max(1e-6, 1e-3 h)`: one evaluation of F.
+pub fn forward_difference<P: Problem>(
+    p: &mut P,
+    t: f64,
+    x: &[f64],
+    f0: &[f64],
+    h: f64,
+    ft: &mut [f64],
+) -> Result<usize, IntegrationError> {
+    let d = ft_step(h);
+    p.rhs(t + d, x, ft)?;
+    for (v, f) in ft.iter_mut().zip(f0) {
+        *v = (*v - f) / d;
+    }
+    Ok(1)
+}
+
 /// An initial value problem `x' = F(t, x)` for [`Ros2`].
 pub trait Problem {
     /// The solver of `W = I - gamma h J`: [`DenseLu`] unless the problem has a structure to exploit.
@@ -660,13 +682,11 @@ pub trait Problem {
         f0: &[f64],
         h: f64,
         ft: &mut [f64],
-    ) -> Result<usize, IntegrationError> {
-        let dt_ft = 1e-6_f64.max(1e-3 * h);
-        self.rhs(t + dt_ft, x, ft)?;
-        for (d, f) in ft.iter_mut().zip(f0) {
-            *d = (*d - f) / dt_ft;
-        }
-        Ok(1)
+    ) -> Result<usize, IntegrationError>
+    where
+        Self: Sized,
+    {
+        forward_difference(self, t, x, f0, h, ft)
     }
 
     /// The absolute tolerance of component `i`; by default `opts.atol_pos` for every component.
@@ -718,16 +738,11 @@ impl Problem for System {
         h: f64,
         ft: &mut [f64],
     ) -> Result<usize, IntegrationError> {
-        let dt_ft = 1e-6_f64.max(1e-3 * h);
-        if self.same_inputs(t, t + dt_ft) {
+        if self.same_inputs(t, t + ft_step(h)) {
             ft.fill(0.0);
             return Ok(0);
         }
-        System::rhs(self, t + dt_ft, x, ft, false)?;
-        for (d, f) in ft.iter_mut().zip(f0) {
-            *d = (*d - f) / dt_ft;
-        }
-        Ok(1)
+        forward_difference(self, t, x, f0, h, ft)
     }
 
     fn atol(&self, i: usize, opts: &Options) -> f64 {
