@@ -580,6 +580,24 @@ impl System {
         })
     }
 
+    /// The contact table of wheelset `ws` at its shift against the rails (`rails` under it at `t`) and its yaw.
+    fn wheelset_table(
+        &self,
+        ws: usize,
+        t: f64,
+        rails: &crate::track::irregularity::RailOffsets,
+        q: &[f64],
+    ) -> Result<crate::contact::table::Interpolated, SystemError> {
+        let b = self.wheelset_body[ws];
+        self.contact
+            .table_at(q[6 * b + 1] - rails.alignment(), q[6 * b + 5])
+            .map_err(|error| SystemError::Contact {
+                error,
+                wheelset: ws + 1,
+                t,
+            })
+    }
+
     /// The wheel/rail generalised forces of wheelset `ws` (both wheels) at its coordinates, added into `out`
     /// (length N_DOF); uses self.e / self.e_dot / self.g, which must be current for that q.
     #[allow(clippy::too_many_arguments)] // the state, the track and the output buffer of one evaluation
@@ -603,14 +621,7 @@ impl System {
         // other coordinates)
         let tab = match table {
             Some(t) => *t,
-            None => self
-                .contact
-                .table_at(y_rel, q[6 * b + 5])
-                .map_err(|error| SystemError::Contact {
-                    error,
-                    wheelset: ws + 1,
-                    t,
-                })?,
+            None => self.wheelset_table(ws, t, &rails, q)?,
         };
         let (b0, r0) = (self.b0, self.r0);
         let (eqz, eqr) = self.eq_ref[ws];
@@ -995,14 +1006,7 @@ impl System {
             let wheels = [self.layout.wheels[2 * ws], self.layout.wheels[2 * ws + 1]];
             // the table at the state: the differences in any coordinate but the shift and the yaw look up the same
             let rails = self.cfg.irregularities.rails(self.station(b, t));
-            let tab0 = self
-                .contact
-                .table_at(q[6 * b + 1] - rails.alignment(), q[6 * b + 5])
-                .map_err(|error| SystemError::Contact {
-                    error,
-                    wheelset: ws + 1,
-                    t,
-                })?;
+            let tab0 = self.wheelset_table(ws, t, &rails, &q)?;
             for col in (6 * b..6 * b + 6).chain(N_DOF + 6 * b..N_DOF + 6 * b + 6) {
                 let h = if col < N_DOF { 1e-7 } else { 1e-6 };
                 let same_table = col != 6 * b + 1 && col != 6 * b + 5;

@@ -528,23 +528,18 @@ fn cli_args() -> impl Strategy<Value = Vec<String>> {
     let out = std::env::temp_dir().join(format!("threepiece-scen-prop-{}", std::process::id()));
     let out = out.display().to_string();
     prop_oneof![
-        // no huge or infinite distance: `run --distance-m 1e308` (or inf) runs for ever, as src/main.rs checks only
-        // that the distance is positive (see `cli_refuses_a_huge_distance`)
-        (
-            cli_number(-1.0, 3.0)
-                .prop_filter("a finite distance", |d| !d.contains("inf") && d != "1e308"),
-            cli_number(-0.05, 0.12)
-        )
-            .prop_map(move |(d, r)| {
-                vec![
-                    "run".into(),
-                    "4.1".into(),
-                    format!("--distance-m={d}"),
-                    format!("--rtol={r}"),
-                    "--out".into(),
-                    out.clone(),
-                ]
-            }),
+        // huge and infinite distances included: they are refused at once (`scenario::MAX_DISTANCE`; they ran for
+        // ever before, see `cli_refuses_a_huge_distance`)
+        (cli_number(-1.0, 3.0), cli_number(-0.05, 0.12)).prop_map(move |(d, r)| {
+            vec![
+                "run".into(),
+                "4.1".into(),
+                format!("--distance-m={d}"),
+                format!("--rtol={r}"),
+                "--out".into(),
+                out.clone(),
+            ]
+        }),
         cli_number(-50.0, 250.0).prop_map(|s| vec![
             "eigen".into(),
             "4.1".into(),

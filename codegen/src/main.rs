@@ -88,6 +88,18 @@ fn format_file(tokens: TokenStream, what: &str) -> Result<String> {
     Ok(prettyplease::unparse(&file))
 }
 
+/// One generated function's file: its header `doc`, the lints its straight-line code trips, its tokens.
+fn function_file(doc: &str, body: TokenStream, what: &str) -> Result<String> {
+    format_file(
+        quote! {
+            #![doc = #doc]
+            #![allow(clippy::all, unused_parens, unused_variables, non_snake_case, clippy::excessive_precision, dead_code)]
+            #body
+        },
+        what,
+    )
+}
+
 fn lit(n: usize) -> proc_macro2::Literal {
     emit::lit(n)
 }
@@ -333,15 +345,7 @@ fn fixed_builds(args: &Args, model: &str, sources: &str) -> Result<Vec<TokenStre
                 em.n_chunks,
                 em.n_work
             );
-            let body = em.tokens;
-            let text = format_file(
-                quote! {
-                    #![doc = #doc]
-                    #![allow(clippy::all, unused_parens, unused_variables, non_snake_case, clippy::excessive_precision, dead_code)]
-                    #body
-                },
-                fname,
-            )?;
+            let text = function_file(&doc, em.tokens, fname)?;
             write_atomic(&dir.join(format!("{fname}.rs")), &text)?;
             let m = format_ident!("{}", fname);
             fmods.push(quote!(pub mod #m;));
@@ -446,15 +450,7 @@ fn main() -> Result<()> {
                 em.n_chunks,
                 em.n_work
             );
-            let body = em.tokens;
-            let text = format_file(
-                quote! {
-                    #![doc = #doc]
-                    #![allow(clippy::all, unused_parens, unused_variables, non_snake_case, clippy::excessive_precision)]
-                    #body
-                },
-                fname,
-            )?;
+            let text = function_file(&doc, em.tokens, fname)?;
             write_atomic(
                 &args
                     .out

@@ -38,12 +38,9 @@ pub struct SpeedSearch {
     pub tol: f64,
 }
 
-/// The system configuration of the scenario's vehicle with the chosen friction pair, and the settings: read and
-/// built once, then cloned for every linearisation.
-pub fn inputs(
-    sc: &Scenario,
-    choice: &LinearChoice,
-) -> Result<(SystemConfig, LinearSettings), StudyError> {
+/// The system configuration of the scenario's vehicle with the chosen friction pair: read and built once, then
+/// cloned for every linearisation.
+pub fn inputs(sc: &Scenario, choice: &LinearChoice) -> Result<SystemConfig, StudyError> {
     let pair = *sc
         .adapter_pairs
         .get(choice.pair)
@@ -58,7 +55,7 @@ pub fn inputs(
             ),
         })?;
     let table = simulate::scenario_table(sc)?;
-    Ok((simulate::system_config(sc, pair, &table), choice.settings))
+    Ok(simulate::system_config(sc, pair, &table))
 }
 
 /// The linearisation about the centred equilibrium on straight track, or about the steady curving state at
@@ -120,7 +117,7 @@ pub fn eigen(
     speed: f64,
     curve: Option<Curve>,
 ) -> Result<Vec<ModeInfo>, StudyError> {
-    let (cfg, _) = inputs(sc, choice)?;
+    let cfg = inputs(sc, choice)?;
     let mut w = build(cfg, choice, curve.map(|c| (c, speed)))?;
     Ok(w.modes(speed)?)
 }
@@ -131,7 +128,7 @@ pub fn critical_speed(
     choice: &LinearChoice,
     search: &SpeedSearch,
 ) -> Result<LinearStudy, StudyError> {
-    let (cfg, _) = inputs(sc, choice)?;
+    let cfg = inputs(sc, choice)?;
     let mut w = build(cfg, choice, None)?;
     Ok(stability::linear_study(
         &mut w,
@@ -171,7 +168,7 @@ pub fn curving_critical_speed(
     curve: Curve,
     search: &SpeedSearch,
 ) -> Result<CurvingReport, StudyError> {
-    let (cfg, _) = inputs(sc, choice)?;
+    let cfg = inputs(sc, choice)?;
     // largest real part and the label of its mode, at the curving state of speed v
     let growth = |_: &mut (), v: f64| -> Result<(f64, String), StudyError> {
         let mut w = build(cfg.clone(), choice, Some((curve, v)))?;

@@ -8,4 +8,4 @@ pub const FUNCTIONS: [&str; 1] = ["ops"];
 pub const MODEL: &str = "opcheck";
 pub const MODEL_SOURCES_SHA256: &str = "e748d7096de3a3a314996bc0d76374678da9d6a2ef259fa40152b54d9978ca4e";
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
-pub const GENERATOR_FINGERPRINT: &str = "453f164e8434aab5";
+pub const GENERATOR_FINGERPRINT: &str = "f627eef67de76a7c";

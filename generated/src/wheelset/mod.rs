@@ -100,4 +100,4 @@ pub mod param {
     pub const CREEP_F22: usize = 8;
 }
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
-pub const GENERATOR_FINGERPRINT: &str = "453f164e8434aab5";
+pub const GENERATOR_FINGERPRINT: &str = "f627eef67de76a7c";

@@ -285,12 +285,8 @@ fn parameter_study(a: &StudyArgs) -> Result<()> {
 
 fn run_case(a: &RunArgs) -> Result<()> {
     let sc = Scenario::load(&a.case)?;
+    // the distance is checked by the study (`study::run::run`), before anything is built
     let distance = a.distance_m.unwrap_or(sc.distance);
-    anyhow::ensure!(
-        distance.is_finite() && distance > 0.0 && distance <= threepiece::scenario::MAX_DISTANCE,
-        "--distance-m {distance}: expected a positive distance of at most {} m",
-        threepiece::scenario::MAX_DISTANCE
-    );
     let mut opts = threepiece::integrate::Options::default();
     let rtol = a.rtol.unwrap_or(sc.rtol);
     anyhow::ensure!(
