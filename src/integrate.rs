@@ -102,6 +102,9 @@ pub enum IntegrationError {
     },
     #[error("integration failed: too many steps ({steps}) before t = {t:.4} s")]
     TooManySteps { t: f64, steps: usize },
+    /// a signal (SIGTERM, SIGINT) asked the program to stop ([`crate::interrupt`])
+    #[error("interrupted at t = {t:.6} s{}", signal.map(|s| format!(" by {s}")).unwrap_or_default())]
+    Interrupted { t: f64, signal: Option<&'static str> },
     #[error(transparent)]
     System(#[from] SystemError),
 }
@@ -866,6 +869,12 @@ impl Ros2 {
         while t < t1 - 1e-12 {
             if st.steps + st.rejected >= opts.max_steps {
                 return Err(IntegrationError::TooManySteps { t, steps: st.steps });
+            }
+            if crate::interrupt::requested() {
+                return Err(IntegrationError::Interrupted {
+                    t,
+                    signal: crate::interrupt::signal_name(),
+                });
             }
             h = match fixed {
                 Some((hf, _)) => hf,

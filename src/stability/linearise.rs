@@ -11,7 +11,7 @@ use crate::track::{Irregularities, Track};
 use nalgebra::DMatrix;
 
 /// Stuck or sliding: how a friction element enters the linear model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ElementState {
     Stuck,

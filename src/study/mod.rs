@@ -49,6 +49,12 @@ pub enum StudyError {
         value: String,
         expected: String,
     },
+    /// a signal asked the program to stop ([`crate::interrupt`]) before the study was complete
+    #[error("case {case}: interrupted{} before the study was complete", signal.map(|s| format!(" by {s}")).unwrap_or_default())]
+    Interrupted {
+        case: String,
+        signal: Option<&'static str>,
+    },
     /// a study that computed part of its results: they are written, the error says where
     #[error("case {case}: outputs so far are in {}", out.display())]
     Partial {
@@ -62,6 +68,18 @@ pub enum StudyError {
 impl From<crate::simulate::RunError> for StudyError {
     fn from(e: crate::simulate::RunError) -> Self {
         StudyError::Run(Box::new(e))
+    }
+}
+
+/// `Err(Interrupted)` once a signal asked the program to stop.
+pub(crate) fn check_interrupt(case: &str) -> Result<(), StudyError> {
+    if crate::interrupt::requested() {
+        Err(StudyError::Interrupted {
+            case: case.to_string(),
+            signal: crate::interrupt::signal_name(),
+        })
+    } else {
+        Ok(())
     }
 }
 

@@ -82,6 +82,8 @@ pub fn critical_speed(
         let pb = progress(n_grid, pair);
         let r = nonlinear::nonlinear_critical_speed(sc, pair, &table, &opts, Some(&pb));
         pb.finish_and_clear();
+        // runs stopped by a signal look like failed runs: no verdict from them
+        super::check_interrupt(&sc.case)?;
         log::info!(
             "case {} {}/{}: nonlinear critical speed {} ({} simulations, {:.0} s wall)",
             sc.case,
@@ -93,6 +95,7 @@ pub fn critical_speed(
         );
         let ramp_down = if ramp {
             let (rd, hist) = nonlinear::ramp_down(sc, pair, st.v_max, st.v_min, &table, &opts);
+            super::check_interrupt(&sc.case)?;
             let dir = out.join(format!("ramp_mu_{}_{}", pair.0, pair.1));
             create_dir(&dir)?;
             write_text(&dir.join("history.csv"), &hist.to_csv())?;

@@ -51,6 +51,7 @@ pub fn run(
         let table = crate::simulate::scenario_table(&sc)?;
         for &pair in pairs {
             let r = nonlinear::nonlinear_critical_speed(&sc, pair, &table, &opts, None);
+            super::check_interrupt(&sc.case)?;
             if let Some(pb) = progress {
                 pb.inc(1);
             }

@@ -75,6 +75,49 @@ pub enum Command {
     /// List the shipped wheel and rail profiles (usable by name as --wheel / --rail) with their source and licence,
     /// as CSV `name,kind,file,source,licence,description`.
     Profiles,
+    /// Parameter sweep: the cases of a sweep file (a base case, an analysis, a grid of values; see
+    /// `threepiece::sweep`) over all cores, each into --out/cases/<case_id>/ with its usual outputs, and the table
+    /// --out/results.csv / results.parquet (one row per case). Resumable: a complete case is not run again. With
+    /// --slurm, writes and submits a Slurm job array of --shards tasks and a dependent merge instead.
+    Sweep(SweepArgs),
+    /// Merge the folders of a sweep's shards into one table (--out/results.csv, results.parquet), checking that
+    /// every case of the sweep is complete in exactly one of them.
+    Merge(MergeArgs),
+}
+
+#[derive(clap::Args)]
+pub struct SweepArgs {
+    /// the sweep file (TOML)
+    pub file: PathBuf,
+    /// output folder
+    #[arg(long)]
+    pub out: PathBuf,
+    /// run only shard I of N (1-based: 1/4 ... 4/4; case k goes to shard k mod N + 1). Default: from
+    /// SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT when set, else the whole sweep
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// cases at once (threads), default one per core; with --slurm, the CPUs of each array task (default 1)
+    #[arg(long, value_name = "J")]
+    pub jobs: Option<usize>,
+    /// submit the sweep to Slurm as a job array (sbatch must be on PATH) instead of running it here
+    #[arg(long, requires = "shards")]
+    pub slurm: bool,
+    /// with --slurm: the number of array tasks (shards)
+    #[arg(long, value_name = "N")]
+    pub shards: Option<usize>,
+    /// with --slurm: wait for the merge job and print the merged table's summary
+    #[arg(long, requires = "slurm")]
+    pub wait: bool,
+}
+
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    /// the shards' output folders
+    #[arg(required = true, num_args = 1..)]
+    pub dirs: Vec<PathBuf>,
+    /// folder for the merged results.csv, results.parquet and sweep.json
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 #[derive(clap::Args)]

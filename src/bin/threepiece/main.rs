@@ -25,6 +25,10 @@ use threepiece::wagon::Wagon;
 fn main() -> std::process::ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
     let cli = Cli::parse();
+    // SIGTERM / SIGINT: runs stop at their next step and keep their outputs (a second signal ends at once)
+    if let Err(e) = threepiece::interrupt::install() {
+        log::warn!("cannot install the signal handlers: {e}");
+    }
     match run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
@@ -75,6 +79,11 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::TruckTest(a)) => truck_test(&a)?,
         Some(Command::Profiles) => profiles()?,
         Some(Command::Info { params }) => info(&params)?,
+        Some(Command::Sweep(a)) => sweep(&a)?,
+        Some(Command::Merge(a)) => {
+            let t = threepiece::sweep::merge::merge(&a.dirs, &a.out)?;
+            log::info!("merged {} cases into {}", t.rows(), a.out.display());
+        }
     }
     Ok(())
 }
@@ -379,5 +388,56 @@ fn info(params: &str) -> Result<()> {
             info.name, v, info.unit, info.description
         )?;
     }
+    Ok(())
+}
+
+fn sweep(a: &SweepArgs) -> Result<()> {
+    use threepiece::sweep::{self, exec, Shard, Sweep};
+    if let Some(j) = a.jobs {
+        anyhow::ensure!(j >= 1, "--jobs {j}: expected at least 1");
+    }
+    let sw = Sweep::load(&a.file)?;
+    if a.slurm {
+        anyhow::ensure!(a.shard.is_none(), "--shard: not with --slurm (each array task takes its own)");
+        let shards = a.shards.unwrap_or(1);
+        anyhow::ensure!(
+            (1..=sw.cases.len()).contains(&shards),
+            "--shards {shards}: expected 1 to {} (the sweep's cases)",
+            sw.cases.len()
+        );
+        let s = sweep::slurm::submit(&sw, &a.out, shards, a.jobs.unwrap_or(1), a.wait)?;
+        log::info!(
+            "{} cases: job array {} ({}), merge job {} ({})",
+            sw.cases.len(),
+            s.array_job,
+            s.array_script.display(),
+            s.merge_job,
+            s.merge_script.display()
+        );
+        if a.wait {
+            let m = exec::Manifest::read(&a.out)?;
+            let t = m.table(&a.out)?;
+            std::io::stdout().lock().write_all(t.to_csv().as_bytes())?;
+        }
+        return Ok(());
+    }
+    anyhow::ensure!(a.shards.is_none(), "--shards: only with --slurm (use --shard I/N to run one shard)");
+    let shard = match &a.shard {
+        Some(s) => Shard::parse(s)?,
+        None => Shard::from_env()?.unwrap_or(Shard::ALL),
+    };
+    let pb = progress_bar(0, "cases", format!("sweep {}", a.file.display()));
+    let res = exec::run(&sw, &a.out, &exec::RunOptions { shard, jobs: a.jobs }, Some(&pb));
+    pb.finish_and_clear();
+    let o = res?;
+    log::info!(
+        "sweep {} shard {shard}: {} cases ({} complete before, {} run now, {} failed) -> {}",
+        a.file.display(),
+        o.total,
+        o.reused,
+        o.ran,
+        o.failed,
+        a.out.join("results.csv").display()
+    );
     Ok(())
 }
