@@ -104,7 +104,10 @@ pub enum IntegrationError {
     TooManySteps { t: f64, steps: usize },
     /// a signal (SIGTERM, SIGINT) asked the program to stop ([`crate::interrupt`])
     #[error("interrupted at t = {t:.6} s{}", signal.map(|s| format!(" by {s}")).unwrap_or_default())]
-    Interrupted { t: f64, signal: Option<&'static str> },
+    Interrupted {
+        t: f64,
+        signal: Option<&'static str>,
+    },
     #[error(transparent)]
     System(#[from] SystemError),
 }

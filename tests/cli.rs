@@ -260,3 +260,36 @@ fn bad_input_fails_with_a_message_not_a_panic() {
     }
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// SIGTERM (Slurm at a time limit, `kill`) stops `run` at its next step with the outputs so far written: the
+/// history up to the signal and a summary that says where it stopped; exit code 1 (a run that failed).
+#[test]
+fn sigterm_stops_a_run_with_its_outputs_kept() {
+    let d = tmp("sigterm");
+    let child = bin()
+        .args(["run", "4.2", "--out"])
+        .arg(&d)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let st = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("interrupted at t ="), "{stderr}");
+    let summary = std::fs::read_to_string(d.join("summary.json")).unwrap();
+    assert!(summary.contains("by SIGTERM"), "{summary}");
+    let rows = std::fs::read_to_string(d.join("history.csv"))
+        .unwrap()
+        .lines()
+        .count();
+    // 1 km at 20 m/s, a row every 0.5 m: 2001 rows when complete; some, not all
+    assert!(rows > 2 && rows < 2001, "{rows} rows");
+    assert!(d.join("history.parquet").exists());
+    std::fs::remove_dir_all(&d).ok();
+}

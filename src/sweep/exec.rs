@@ -71,15 +71,18 @@ impl Manifest {
             .filter(|c| self.shard.contains(c))
             .map(|c| Ok((c, read_record(dir, c, &self.fingerprint)?)))
             .collect::<Result<_, SweepError>>()?;
-        let rows: Vec<(&Case, Option<&CaseRecord>)> = records.iter().map(|(c, r)| (*c, r.as_ref())).collect();
+        let rows: Vec<(&Case, Option<&CaseRecord>)> =
+            records.iter().map(|(c, r)| (*c, r.as_ref())).collect();
         Ok(Table::new(self.analysis, &self.keys, &self.numeric, &rows))
     }
 }
 
 pub(crate) fn write_json(path: &Path, v: &impl Serialize) -> Result<(), SweepError> {
-    crate::output::write_atomic(path, &serde_json::to_string_pretty(v)?).map_err(|source| SweepError::Write {
-        path: path.to_path_buf(),
-        source,
+    crate::output::write_atomic(path, &serde_json::to_string_pretty(v)?).map_err(|source| {
+        SweepError::Write {
+            path: path.to_path_buf(),
+            source,
+        }
     })
 }
 
@@ -89,7 +92,11 @@ pub fn case_dir(dir: &Path, case: &Case) -> PathBuf {
 }
 
 /// A case's record in `dir`, if it has one of this sweep (a record of another sweep is an error).
-pub fn read_record(dir: &Path, case: &Case, fingerprint: &str) -> Result<Option<CaseRecord>, SweepError> {
+pub fn read_record(
+    dir: &Path,
+    case: &Case,
+    fingerprint: &str,
+) -> Result<Option<CaseRecord>, SweepError> {
     let path = case_dir(dir, case).join("case.json");
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
@@ -185,7 +192,11 @@ pub fn run(
     }
     let manifest = Manifest::of(sweep, opts.shard);
     manifest.write(out)?;
-    let share: Vec<&Case> = sweep.cases.iter().filter(|c| opts.shard.contains(c)).collect();
+    let share: Vec<&Case> = sweep
+        .cases
+        .iter()
+        .filter(|c| opts.shard.contains(c))
+        .collect();
     let mut pending = Vec::new();
     for c in &share {
         match read_record(out, c, &sweep.fingerprint)? {
@@ -243,7 +254,10 @@ pub fn run(
                 ran.fetch_add(1, Ordering::Relaxed);
             }
             if let Err(e) = write_json(&dir.join("case.json"), &record) {
-                write_err.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert(e);
+                write_err
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .get_or_insert(e);
             }
             if let Some(pb) = progress {
                 if record.status.complete() {
@@ -323,7 +337,11 @@ fn run_case(sweep: &Sweep, case: &Case, dir: &Path) -> CaseRecord {
 
 type Figures = serde_json::Map<String, serde_json::Value>;
 
-fn compute(sweep: &Sweep, case: &Case, dir: &Path) -> Result<Figures, Box<dyn std::error::Error + Send + Sync>> {
+fn compute(
+    sweep: &Sweep,
+    case: &Case,
+    dir: &Path,
+) -> Result<Figures, Box<dyn std::error::Error + Send + Sync>> {
     let sc = sweep.scenario(case)?;
     let mut f = Figures::new();
     let mut put = |k: &str, v: serde_json::Value| {
@@ -340,12 +358,17 @@ fn compute(sweep: &Sweep, case: &Case, dir: &Path) -> Result<Figures, Box<dyn st
             let choice = sweep.settings.linear();
             let report = study::linear::critical_speed(&sc, &choice, &search)?;
             crate::stability::write_linear_study(dir, &sc.case, &report)?;
-            put("critical_speed_m_s", report.critical.critical_speed_m_s.into());
+            put(
+                "critical_speed_m_s",
+                report.critical.critical_speed_m_s.into(),
+            );
             put("mode_label", report.mode_label.clone().into());
             put("mode_freq_hz", report.mode_freq_hz.into());
         }
         Analysis::CriticalSpeedNonlinear => {
-            let report = study::nonlinear::critical_speed(&sc, false, dir, |_, _| indicatif::ProgressBar::hidden())?;
+            let report = study::nonlinear::critical_speed(&sc, false, dir, |_, _| {
+                indicatif::ProgressBar::hidden()
+            })?;
             report.write(dir)?;
             let c = &report.first.critical;
             put("critical_speed_m_s", c.critical_speed_m_s.into());
@@ -358,10 +381,15 @@ fn compute(sweep: &Sweep, case: &Case, dir: &Path) -> Result<Figures, Box<dyn st
                 distance_m: sc.distance,
                 options: study::nonlinear::options(&sc),
             };
-            let report = study::run::run(&sc, &settings, dir, |_, _, _| indicatif::ProgressBar::hidden())?;
+            let report = study::run::run(&sc, &settings, dir, |_, _, _| {
+                indicatif::ProgressBar::hidden()
+            })?;
             let s = serde_json::to_value(&report.summaries[0])?;
             for &(name, _) in figure_columns(Analysis::Run) {
-                put(name, s.get(name).cloned().unwrap_or(serde_json::Value::Null));
+                put(
+                    name,
+                    s.get(name).cloned().unwrap_or(serde_json::Value::Null),
+                );
             }
         }
     }
@@ -377,19 +405,31 @@ pub(crate) fn plot(m: &Manifest, t: &Table, out: &Path) -> Result<(), SweepError
     let Some(kx) = m.numeric.iter().position(|&n| n) else {
         return Ok(());
     };
-    let col = |name: &str| t.names.iter().position(|n| n == name).map(|i| &t.columns[i]);
-    let (Some(Column::Num(vc)), Some(Column::Text(ids))) = (col("critical_speed_m_s"), col("case_id")) else {
+    let col = |name: &str| {
+        t.names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| &t.columns[i])
+    };
+    let (Some(Column::Num(vc)), Some(Column::Text(ids))) =
+        (col("critical_speed_m_s"), col("case_id"))
+    else {
         return Ok(());
     };
-    let by_id: std::collections::HashMap<&str, &Case> = m.cases.iter().map(|c| (c.case_id.as_str(), c)).collect();
+    let by_id: std::collections::HashMap<&str, &Case> =
+        m.cases.iter().map(|c| (c.case_id.as_str(), c)).collect();
     // the keys with more than one value name the lines
     let varies: Vec<bool> = (0..m.keys.len())
         .map(|k| m.cases.iter().any(|c| c.values[k] != m.cases[0].values[k]))
         .collect();
     let mut lines: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     for (i, id) in ids.iter().enumerate() {
-        let (Some(id), Some(v)) = (id, vc[i]) else { continue };
-        let Some(c) = by_id.get(id.as_str()) else { continue };
+        let (Some(id), Some(v)) = (id, vc[i]) else {
+            continue;
+        };
+        let Some(c) = by_id.get(id.as_str()) else {
+            continue;
+        };
         let Cell::Num(x) = c.values[kx] else { continue };
         let others: Vec<String> = m
             .keys
@@ -399,7 +439,11 @@ pub(crate) fn plot(m: &Manifest, t: &Table, out: &Path) -> Result<(), SweepError
             .filter(|(k, _)| *k != kx && varies[*k])
             .map(|(_, (key, v))| format!("{key} = {v}"))
             .collect();
-        let name = if others.is_empty() { "critical speed".into() } else { others.join(", ") };
+        let name = if others.is_empty() {
+            "critical speed".into()
+        } else {
+            others.join(", ")
+        };
         match lines.iter_mut().find(|l| l.0 == name) {
             Some(l) => l.1.push((x, v)),
             None => lines.push((name, vec![(x, v)])),

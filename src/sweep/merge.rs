@@ -23,7 +23,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Table, SweepError> {
     let mut manifests = vec![manifest.clone()];
     for d in &dirs[1..] {
         let m = Manifest::read(d)?;
-        if m.fingerprint != manifest.fingerprint || m.cases != manifest.cases || m.keys != manifest.keys {
+        if m.fingerprint != manifest.fingerprint
+            || m.cases != manifest.cases
+            || m.keys != manifest.keys
+        {
             return Err(SweepError::OtherSweep {
                 dir: d.clone(),
                 found: format!("sweep {} with {} cases", m.fingerprint, m.cases.len()),
@@ -37,7 +40,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Table, SweepError> {
         }
         manifests.push(m);
     }
-    let dir_list = dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ");
+    let dir_list = dirs
+        .iter()
+        .map(|d| d.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ");
     let mut records: Vec<(&Case, CaseRecord)> = Vec::with_capacity(manifest.cases.len());
     let mut sources = std::collections::BTreeMap::new();
     for case in &manifest.cases {
@@ -67,7 +74,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Table, SweepError> {
                     let n = manifests.first().map_or(1, |m| m.shard.count);
                     detail += &format!(
                         " (it belongs to shard {}, which none of the folders holds)",
-                        Shard { index: case.index % n + 1, count: n }
+                        Shard {
+                            index: case.index % n + 1,
+                            count: n
+                        }
                     );
                 }
                 return Err(SweepError::Missing {
@@ -86,12 +96,17 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Table, SweepError> {
                 return Err(SweepError::Duplicate {
                     case_id: case.case_id.clone(),
                     values,
-                    dirs: found.iter().map(|(d, _)| d.display().to_string()).collect::<Vec<_>>().join(", "),
+                    dirs: found
+                        .iter()
+                        .map(|(d, _)| d.display().to_string())
+                        .collect::<Vec<_>>()
+                        .join(", "),
                 })
             }
         }
     }
-    let rows: Vec<(&Case, Option<&CaseRecord>)> = records.iter().map(|(c, r)| (*c, Some(r))).collect();
+    let rows: Vec<(&Case, Option<&CaseRecord>)> =
+        records.iter().map(|(c, r)| (*c, Some(r))).collect();
     let table = Table::new(manifest.analysis, &manifest.keys, &manifest.numeric, &rows);
     std::fs::create_dir_all(out).map_err(|source| SweepError::Write {
         path: out.to_path_buf(),
@@ -99,7 +114,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Table, SweepError> {
     })?;
     table.write(out)?;
     if let Err(e) = super::exec::plot(&manifest, &table, out) {
-        log::warn!("merge {}: no plot: {}", out.display(), super::exec::chain(&e));
+        log::warn!(
+            "merge {}: no plot: {}",
+            out.display(),
+            super::exec::chain(&e)
+        );
     }
     let whole = Manifest {
         shard: Shard::ALL,
@@ -112,7 +131,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Table, SweepError> {
             sources,
         },
     )?;
-    let failed = records.iter().filter(|(_, r)| r.status == Status::Failed).count();
+    let failed = records
+        .iter()
+        .filter(|(_, r)| r.status == Status::Failed)
+        .count();
     log::info!(
         "merged {} folders: {} cases ({} failed) -> {}",
         dirs.len(),

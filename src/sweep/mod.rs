@@ -33,8 +33,8 @@ pub mod slurm;
 pub mod table;
 
 use crate::params::ParamError;
-use crate::stability::{ElementState, LinearSettings};
 use crate::scenario::{Scenario, ScenarioError};
+use crate::stability::{ElementState, LinearSettings};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -60,7 +60,7 @@ pub enum SweepError {
         file: PathBuf,
         base: String,
         #[source]
-        source: ScenarioError,
+        source: Box<ScenarioError>,
     },
     #[error("{}: grid key `{key}`: {expected}", file.display())]
     Key {
@@ -86,15 +86,16 @@ pub enum SweepError {
         #[source]
         source: Box<ScenarioOrParam>,
     },
-    #[error("{}: case {case_id} ({values}) has {count} variants ({what}); a sweep case runs one: put {hint} in the grid", file.display())]
+    #[error("{}: case {case} has {count} variants ({what}); a sweep case runs one: put {hint} in the grid", file.display())]
     Variants {
         file: PathBuf,
-        case_id: String,
-        values: String,
+        /// `<case_id> (<key> = <value>, ...)`
+        case: String,
         count: usize,
         what: String,
         hint: String,
     },
+
     #[error("--shard {value}: expected I/N with 1 <= I <= N (1-based, e.g. 2/4){from_env}")]
     Shard { value: String, from_env: String },
     #[error("{}: cannot write", path.display())]
@@ -371,7 +372,8 @@ fn segments(key: &str) -> Option<Vec<(String, Option<usize>)>> {
 /// Sets `key` (a dotted path with optional indices) to `value` in `root`, creating tables on the way.
 fn set_path(root: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
     let segs = segments(key).ok_or_else(|| {
-        "expected a dotted path of TOML keys, e.g. `friction.wheel_rail` or `track[1].radius_m`".to_string()
+        "expected a dotted path of TOML keys, e.g. `friction.wheel_rail` or `track[1].radius_m`"
+            .to_string()
     })?;
     let mut table = root;
     for (k, (name, idx)) in segs.iter().enumerate() {
@@ -395,9 +397,12 @@ fn set_path(root: &mut toml::Table, key: &str, value: toml::Value) -> Result<(),
                     .and_then(|v| v.as_array_mut())
                     .ok_or_else(|| format!("the base has no list `{name}` to index"))?;
                 let len = arr.len();
-                let item = arr
-                    .get_mut(*i)
-                    .ok_or_else(|| format!("`{name}` of the base has {len} entries (indices 0 to {})", len.max(1) - 1))?;
+                let item = arr.get_mut(*i).ok_or_else(|| {
+                    format!(
+                        "`{name}` of the base has {len} entries (indices 0 to {})",
+                        len.max(1) - 1
+                    )
+                })?;
                 if last {
                     *item = value;
                     return Ok(());
@@ -452,20 +457,20 @@ impl Sweep {
                         return Err(SweepError::Base {
                             file: file.to_path_buf(),
                             base: raw.base.clone(),
-                            source: ScenarioError::UnknownCase {
+                            source: Box::new(ScenarioError::UnknownCase {
                                 name: path.display().to_string(),
                                 known: crate::scenario::BUILTIN
                                     .iter()
                                     .map(|b| b.0)
                                     .collect::<Vec<_>>()
                                     .join(", "),
-                            },
+                            }),
                         });
                     }
                     let t = crate::params::read_file(&path).map_err(|e| SweepError::Base {
                         file: file.to_path_buf(),
                         base: raw.base.clone(),
-                        source: e.into(),
+                        source: Box::new(e.into()),
                     })?;
                     let d = path.parent().unwrap_or(Path::new(".")).to_path_buf();
                     (t, path, d)
@@ -475,7 +480,10 @@ impl Sweep {
         for (field, v) in [
             ("settings.v_step_m_s", settings.v_step_m_s),
             ("settings.tol_m_s", settings.tol_m_s),
-            ("settings.sliding_velocity_m_s", settings.sliding_velocity_m_s),
+            (
+                "settings.sliding_velocity_m_s",
+                settings.sliding_velocity_m_s,
+            ),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(SweepError::Field {
@@ -548,10 +556,10 @@ impl Sweep {
         sweep.scenario_with(&[]).map_err(|e| SweepError::Base {
             file: file.to_path_buf(),
             base: sweep.base.clone(),
-            source: match *e {
+            source: Box::new(match *e {
                 ScenarioOrParam::Scenario(s) => s,
                 ScenarioOrParam::Param(p) => p.into(),
-            },
+            }),
         })?;
         for (k, key) in sweep.keys.iter().enumerate() {
             sweep.check_key(key, &sweep.values[k])?;
@@ -608,10 +616,7 @@ impl Sweep {
                 return Err(err(format!(
                     "`{name}` is not a vehicle parameter ({})",
                     if near.is_empty() {
-                        format!(
-                            "sections: {}",
-                            section_names().join(", ")
-                        )
+                        format!("sections: {}", section_names().join(", "))
                     } else {
                         format!("section {section} has {}", near.join(", "))
                     }
@@ -700,16 +705,16 @@ impl Sweep {
             })
     }
 
-    fn scenario_with(&self, pairs: &[(&str, &toml::Value)]) -> Result<Scenario, Box<ScenarioOrParam>> {
-        let mut root: toml::Table = self
-            .base_text
-            .parse()
-            .map_err(|e: toml::de::Error| {
-                ScenarioOrParam::from(ScenarioError::Syntax {
-                    file: self.base_file.clone(),
-                    message: e.to_string(),
-                })
-            })?;
+    fn scenario_with(
+        &self,
+        pairs: &[(&str, &toml::Value)],
+    ) -> Result<Scenario, Box<ScenarioOrParam>> {
+        let mut root: toml::Table = self.base_text.parse().map_err(|e: toml::de::Error| {
+            ScenarioOrParam::from(ScenarioError::Syntax {
+                file: self.base_file.clone(),
+                message: e.to_string(),
+            })
+        })?;
         let mut params = Vec::new();
         for &(key, value) in pairs {
             if let Some(name) = key.strip_prefix("params.") {
@@ -741,8 +746,28 @@ impl Sweep {
                 message: e.to_string(),
             })
         })?;
-        let mut sc = Scenario::from_toml_str(&text, &self.base_file, &self.base_dir)
-            .map_err(ScenarioOrParam::from)?;
+        let mut sc =
+            Scenario::from_toml_str(&text, &self.base_file, &self.base_dir).map_err(|e| {
+                // the text read is the base rewritten with the grid's values: its line and column are not the base
+                // file's, so only toml's bare message (the last line) is kept
+                ScenarioOrParam::from(match e {
+                    ScenarioError::Field {
+                        file,
+                        field,
+                        message,
+                    } => ScenarioError::Field {
+                        file,
+                        field,
+                        message: message
+                            .lines()
+                            .rev()
+                            .find(|l| !l.trim().is_empty())
+                            .unwrap_or_default()
+                            .to_string(),
+                    },
+                    e => e,
+                })
+            })?;
         for (name, v) in params {
             // numbers were checked by check_key
             let x = number(v).unwrap_or(f64::NAN);
@@ -774,8 +799,7 @@ impl Sweep {
         }
         Err(SweepError::Variants {
             file: self.file.clone(),
-            case_id: case.case_id.clone(),
-            values: self.describe(case),
+            case: format!("{} ({})", case.case_id, self.describe(case)),
             count: pairs * speeds,
             what: what.join(" x "),
             hint: hint.join(" and "),
@@ -837,7 +861,8 @@ impl Shard {
     /// `SLURM_ARRAY_TASK_COUNT`. None outside a job array.
     pub fn from_env() -> Result<Option<Shard>, SweepError> {
         let get = |k: &str| std::env::var(k).ok();
-        let (Some(id), Some(count)) = (get("SLURM_ARRAY_TASK_ID"), get("SLURM_ARRAY_TASK_COUNT")) else {
+        let (Some(id), Some(count)) = (get("SLURM_ARRAY_TASK_ID"), get("SLURM_ARRAY_TASK_COUNT"))
+        else {
             return Ok(None);
         };
         let min = get("SLURM_ARRAY_TASK_MIN").unwrap_or_else(|| "1".into());
@@ -869,9 +894,10 @@ mod tests {
 
     #[test]
     fn paths_with_indices_are_set_in_place() {
-        let mut t: toml::Table = "[[track]]\ntype = \"straight\"\n[[track]]\ntype = \"curve\"\nradius_m = 500.0\n"
-            .parse()
-            .unwrap();
+        let mut t: toml::Table =
+            "[[track]]\ntype = \"straight\"\n[[track]]\ntype = \"curve\"\nradius_m = 500.0\n"
+                .parse()
+                .unwrap();
         set_path(&mut t, "track[1].radius_m", toml::Value::Float(800.0)).unwrap();
         set_path(&mut t, "friction.wheel_rail", toml::Value::Float(0.2)).unwrap();
         assert_eq!(t["track"][1]["radius_m"].as_float(), Some(800.0));
@@ -884,7 +910,10 @@ mod tests {
     fn case_ids_depend_on_the_values_not_on_their_order_or_spelling() {
         let (a, b) = (toml::Value::Integer(20), toml::Value::Float(20.0));
         let c = toml::Value::Float(0.3);
-        assert_eq!(case_id(&[("v", &a), ("mu", &c)]), case_id(&[("mu", &c), ("v", &b)]));
+        assert_eq!(
+            case_id(&[("v", &a), ("mu", &c)]),
+            case_id(&[("mu", &c), ("v", &b)])
+        );
         assert_ne!(case_id(&[("v", &a)]), case_id(&[("v", &c)]));
         assert_ne!(case_id(&[("v", &a)]), case_id(&[("w", &a)]));
     }
@@ -898,7 +927,9 @@ mod tests {
                 values: vec![],
             })
             .collect();
-        let shards: Vec<Shard> = (1..=3).map(|i| Shard::parse(&format!("{i}/3")).unwrap()).collect();
+        let shards: Vec<Shard> = (1..=3)
+            .map(|i| Shard::parse(&format!("{i}/3")).unwrap())
+            .collect();
         for c in &cases {
             assert_eq!(shards.iter().filter(|s| s.contains(c)).count(), 1);
         }

@@ -32,7 +32,13 @@ fn absolute(p: &Path) -> Result<PathBuf, SweepError> {
 }
 
 /// The two batch scripts of a sweep of `shards` tasks, each of `cpus` CPUs, run by the program `exe`.
-pub fn scripts(sweep: &Sweep, exe: &Path, out: &Path, shards: usize, cpus: usize) -> Result<(String, String), SweepError> {
+pub fn scripts(
+    sweep: &Sweep,
+    exe: &Path,
+    out: &Path,
+    shards: usize,
+    cpus: usize,
+) -> Result<(String, String), SweepError> {
     let (file, out) = (absolute(&sweep.file)?, absolute(out)?);
     let logs = out.join("slurm");
     let array = format!(
@@ -51,7 +57,9 @@ pub fn scripts(sweep: &Sweep, exe: &Path, out: &Path, shards: usize, cpus: usize
         fileq = quote(&file),
         out = quote(&out),
     );
-    let dirs: Vec<String> = (1..=shards).map(|i| quote(&out.join("shards").join(i.to_string()))).collect();
+    let dirs: Vec<String> = (1..=shards)
+        .map(|i| quote(&out.join("shards").join(i.to_string())))
+        .collect();
     let merge = format!(
         "#!/bin/bash\n\
          # threepiece merge of the {shards} shards of {file}\n\
@@ -97,7 +105,13 @@ fn sbatch(args: &[&str], script: &Path) -> Result<String, SweepError> {
 
 /// Writes `out/sweep.sbatch` and `out/merge.sbatch` and submits them; with `wait`, returns when the merge job has
 /// ended (its exit status is the error, with the merge log's place).
-pub fn submit(sweep: &Sweep, out: &Path, shards: usize, cpus: usize, wait: bool) -> Result<Submission, SweepError> {
+pub fn submit(
+    sweep: &Sweep,
+    out: &Path,
+    shards: usize,
+    cpus: usize,
+    wait: bool,
+) -> Result<Submission, SweepError> {
     if shards == 0 {
         return Err(SweepError::Slurm {
             message: "--shards 0: expected at least one shard".into(),
@@ -108,7 +122,10 @@ pub fn submit(sweep: &Sweep, out: &Path, shards: usize, cpus: usize, wait: bool)
     })?;
     let (array, merge) = scripts(sweep, &exe, out, shards, cpus)?;
     for d in [out.to_path_buf(), out.join("slurm"), out.join("shards")] {
-        std::fs::create_dir_all(&d).map_err(|source| SweepError::Write { path: d.clone(), source })?;
+        std::fs::create_dir_all(&d).map_err(|source| SweepError::Write {
+            path: d.clone(),
+            source,
+        })?;
     }
     let write = |name: &str, text: &str| -> Result<PathBuf, SweepError> {
         let path = out.join(name);
@@ -126,13 +143,19 @@ pub fn submit(sweep: &Sweep, out: &Path, shards: usize, cpus: usize, wait: bool)
         .next()
         .unwrap_or_default()
         .to_string();
-    log::info!("submitted the job array {array_job} ({shards} shards of {})", sweep.file.display());
+    log::info!(
+        "submitted the job array {array_job} ({shards} shards of {})",
+        sweep.file.display()
+    );
     let dep = format!("--dependency=afterok:{array_job}");
-    let merge_job = sbatch(&["--parsable", dep.as_str(), "--kill-on-invalid-dep=yes"], &merge_script)?
-        .split(';')
-        .next()
-        .unwrap_or_default()
-        .to_string();
+    let merge_job = sbatch(
+        &["--parsable", dep.as_str(), "--kill-on-invalid-dep=yes"],
+        &merge_script,
+    )?
+    .split(';')
+    .next()
+    .unwrap_or_default()
+    .to_string();
     log::info!("submitted the merge job {merge_job}, after the array");
     if wait {
         wait_for(&merge_job, out)?;
@@ -157,9 +180,12 @@ fn wait_for(job: &str, out: &Path) -> Result<(), SweepError> {
                 ),
             });
         }
-        let q = Command::new("squeue").args(["-h", "-j", job, "-o", "%T"]).output();
+        let q = Command::new("squeue")
+            .args(["-h", "-j", job, "-o", "%T"])
+            .output();
         match q {
-            Ok(o) if o.status.success() && !String::from_utf8_lossy(&o.stdout).trim().is_empty() => {}
+            Ok(o)
+                if o.status.success() && !String::from_utf8_lossy(&o.stdout).trim().is_empty() => {}
             // gone from the queue (or squeue refuses a finished job's id)
             Ok(_) => break,
             Err(e) => {
@@ -170,7 +196,9 @@ fn wait_for(job: &str, out: &Path) -> Result<(), SweepError> {
         }
         std::thread::sleep(std::time::Duration::from_secs(1));
     }
-    let show = Command::new("scontrol").args(["show", "job", "-o", job]).output();
+    let show = Command::new("scontrol")
+        .args(["show", "job", "-o", job])
+        .output();
     let text = match show {
         Ok(o) if o.status.success() => String::from_utf8_lossy(&o.stdout).to_string(),
         // the controller forgot the job (MinJobAge): the merge's own output tells

@@ -139,14 +139,23 @@ impl Table {
         ));
         names.push("error".into());
         columns.push(Column::Text(
-            rows.iter().map(|(_, r)| r.and_then(|r| r.error.clone())).collect(),
+            rows.iter()
+                .map(|(_, r)| r.and_then(|r| r.error.clone()))
+                .collect(),
         ));
         // a figure that is also a grid key (`speed_m_s`, `distance_m` of a run) is the grid's column
-        for &(name, kind) in figure_columns(analysis).iter().filter(|(n, _)| !keys.iter().any(|k| k == n)) {
+        for &(name, kind) in figure_columns(analysis)
+            .iter()
+            .filter(|(n, _)| !keys.iter().any(|k| k == n))
+        {
             names.push(name.into());
             let get = |r: Option<&CaseRecord>| r.and_then(|r| r.figures.get(name)).cloned();
             columns.push(match kind {
-                Kind::Num => Column::Num(rows.iter().map(|(_, r)| get(*r).and_then(|v| v.as_f64())).collect()),
+                Kind::Num => Column::Num(
+                    rows.iter()
+                        .map(|(_, r)| get(*r).and_then(|v| v.as_f64()))
+                        .collect(),
+                ),
                 Kind::Text => Column::Text(
                     rows.iter()
                         .map(|(_, r)| get(*r).and_then(|v| v.as_str().map(str::to_string)))
@@ -175,7 +184,13 @@ impl Table {
                 s.to_string()
             }
         };
-        let mut out = self.names.iter().map(|n| quote(n)).collect::<Vec<_>>().join(",") + "\n";
+        let mut out = self
+            .names
+            .iter()
+            .map(|n| quote(n))
+            .collect::<Vec<_>>()
+            .join(",")
+            + "\n";
         for i in 0..self.rows() {
             let cells: Vec<String> = self
                 .columns
@@ -227,15 +242,23 @@ impl Table {
                     Column::Text(_) => Type::primitive_type_builder(name, Physical::BYTE_ARRAY)
                         .with_converted_type(ConvertedType::UTF8),
                 };
-                b.with_repetition(Repetition::OPTIONAL).build().map(Arc::new)
+                b.with_repetition(Repetition::OPTIONAL)
+                    .build()
+                    .map(Arc::new)
             })
             .collect::<Result<_, _>>()
             .map_err(err)?;
-        let schema = Arc::new(Type::group_type_builder("results").with_fields(fields).build().map_err(err)?);
+        let schema = Arc::new(
+            Type::group_type_builder("results")
+                .with_fields(fields)
+                .build()
+                .map_err(err)?,
+        );
         let tmp = path.with_extension("parquet.tmp");
         let file = std::fs::File::create(&tmp).map_err(io)?;
-        let mut w = SerializedFileWriter::new(file, schema, Arc::new(WriterProperties::builder().build()))
-            .map_err(err)?;
+        let mut w =
+            SerializedFileWriter::new(file, schema, Arc::new(WriterProperties::builder().build()))
+                .map_err(err)?;
         let mut rg = w.next_row_group().map_err(err)?;
         for c in &self.columns {
             let mut col = rg.next_column().map_err(err)?.ok_or_else(|| {
@@ -253,7 +276,11 @@ impl Table {
                 }
                 Column::Text(v) => {
                     let def: Vec<i16> = v.iter().map(|x| x.is_some() as i16).collect();
-                    let vals: Vec<ByteArray> = v.iter().flatten().map(|s| ByteArray::from(s.as_str())).collect();
+                    let vals: Vec<ByteArray> = v
+                        .iter()
+                        .flatten()
+                        .map(|s| ByteArray::from(s.as_str()))
+                        .collect();
                     col.typed::<ByteArrayType>()
                         .write_batch(&vals, Some(&def), None)
                         .map_err(err)?;

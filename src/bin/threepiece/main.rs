@@ -398,7 +398,10 @@ fn sweep(a: &SweepArgs) -> Result<()> {
     }
     let sw = Sweep::load(&a.file)?;
     if a.slurm {
-        anyhow::ensure!(a.shard.is_none(), "--shard: not with --slurm (each array task takes its own)");
+        anyhow::ensure!(
+            a.shard.is_none(),
+            "--shard: not with --slurm (each array task takes its own)"
+        );
         let shards = a.shards.unwrap_or(1);
         anyhow::ensure!(
             (1..=sw.cases.len()).contains(&shards),
@@ -415,19 +418,32 @@ fn sweep(a: &SweepArgs) -> Result<()> {
             s.merge_script.display()
         );
         if a.wait {
-            let m = exec::Manifest::read(&a.out)?;
-            let t = m.table(&a.out)?;
-            std::io::stdout().lock().write_all(t.to_csv().as_bytes())?;
+            // the merged table
+            let path = a.out.join("results.csv");
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("{}: cannot read", path.display()))?;
+            std::io::stdout().lock().write_all(text.as_bytes())?;
         }
         return Ok(());
     }
-    anyhow::ensure!(a.shards.is_none(), "--shards: only with --slurm (use --shard I/N to run one shard)");
+    anyhow::ensure!(
+        a.shards.is_none(),
+        "--shards: only with --slurm (use --shard I/N to run one shard)"
+    );
     let shard = match &a.shard {
         Some(s) => Shard::parse(s)?,
         None => Shard::from_env()?.unwrap_or(Shard::ALL),
     };
     let pb = progress_bar(0, "cases", format!("sweep {}", a.file.display()));
-    let res = exec::run(&sw, &a.out, &exec::RunOptions { shard, jobs: a.jobs }, Some(&pb));
+    let res = exec::run(
+        &sw,
+        &a.out,
+        &exec::RunOptions {
+            shard,
+            jobs: a.jobs,
+        },
+        Some(&pb),
+    );
     pb.finish_and_clear();
     let o = res?;
     log::info!(
