@@ -133,10 +133,36 @@ pub fn default_table(r0: f64) -> Result<ContactTable, table::TableError> {
 /// The contact table of a scenario: its `[contact]` gauge, back-to-back and rail (the built-in S1002 wheel), at the
 /// vehicle's wheel radius; with `yaw_max_mrad` (and `yaw_step_mrad`, default 1) a yaw dimension, interpolated in the
 /// wheelset's yaw by the simulation.
+///
+/// The table is a function of the `[contact]` settings and the wheel radius alone: it is built once per process for
+/// each pair of them (the last few are kept), so the cases of a sweep or a parameter study share it.
 pub fn scenario_table(sc: &crate::scenario::Scenario) -> Result<ContactTable, table::TableError> {
-    use crate::scenario::RailChoice;
+    use std::sync::{Arc, Mutex};
+    type Key = (crate::scenario::ContactSettings, u64);
+    static MEMO: Mutex<Vec<(Key, Arc<ContactTable>)>> = Mutex::new(Vec::new());
+    const KEEP: usize = 8;
     let r0 = sc.params.values[crate::layout::param::WHEELSET_WHEEL_RADIUS];
-    let c = sc.contact;
+    let key = (sc.contact, r0.to_bits());
+    let lock = || MEMO.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some((_, t)) = lock().iter().find(|(k, _)| *k == key) {
+        return Ok((**t).clone());
+    }
+    let t = build_scenario_table(sc.contact, r0)?;
+    let mut memo = lock();
+    if !memo.iter().any(|(k, _)| *k == key) {
+        if memo.len() >= KEEP {
+            memo.remove(0);
+        }
+        memo.push((key, Arc::new(t.clone())));
+    }
+    Ok(t)
+}
+
+fn build_scenario_table(
+    c: crate::scenario::ContactSettings,
+    r0: f64,
+) -> Result<ContactTable, table::TableError> {
+    use crate::scenario::RailChoice;
     if c == crate::scenario::ContactSettings::default() {
         return default_table(r0);
     }
