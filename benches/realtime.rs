@@ -85,6 +85,31 @@ fn main() {
         println!(
             "accuracy_{d}m_vs_{factor}x_tighter,wheel_1R_Q_max_diff_N,{dq:.1},of_max_N,{sq:.1}"
         );
+        // the adapters' stick / static-limit / slip fractions (the state column: 0, 1, 2 at each output sample),
+        // the largest difference over the 8 adapters, in percentage points
+        let names = threepiece::layout::ElementLayout::new();
+        let mut worst = [0.0f64; 3];
+        let mut slip_max = 0.0f64;
+        for n in names.adapter_names() {
+            let c = format!("{n}_state");
+            let frac = |h: &threepiece::simulate::History| {
+                let s = h.column(&c).unwrap();
+                let k = s.len().max(1) as f64;
+                [0.0, 1.0, 2.0].map(|m| s.iter().filter(|&&v| v == m).count() as f64 / k)
+            };
+            let (fa, fb) = (frac(&a), frac(&b));
+            for m in 0..3 {
+                worst[m] = worst[m].max((fa[m] - fb[m]).abs());
+            }
+            slip_max = slip_max.max(fb[2] + fb[1]);
+        }
+        println!(
+            "accuracy_{d}m_vs_{factor}x_tighter,adapter_state_fraction_max_diff_pct,stick,{:.2},static_limit,{:.2},slip,{:.2},of_largest_not_stuck_pct,{:.2}",
+            100.0 * worst[0],
+            100.0 * worst[1],
+            100.0 * worst[2],
+            100.0 * slip_max
+        );
         println!(
             "tight_run_{d}m_{factor}x,wall_s,{:.2},steps,{}",
             sb.wall_time_s, sb.steps

@@ -153,6 +153,75 @@ fn plot_svg(
     Ok(svg)
 }
 
+/// A tornado plot as SVG text: one horizontal bar per (label, value), in the order given (the first at the top),
+/// red for positive values, blue for negative, about a zero line.
+pub fn tornado_svg(
+    title: &str,
+    x_label: &str,
+    bars: &[(String, f64)],
+) -> Result<String, OutputError> {
+    use plotters::prelude::*;
+    let m = bars
+        .iter()
+        .map(|b| b.1.abs())
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max);
+    if bars.is_empty() || m == 0.0 {
+        return Err(OutputError::Plot {
+            title: title.to_string(),
+            message: "no finite non-zero bar".into(),
+        });
+    }
+    let n = bars.len();
+    let mut svg = String::new();
+    {
+        let root =
+            SVGBackend::with_string(&mut svg, (900, 120 + 36 * n as u32)).into_drawing_area();
+        let e = |e: DrawingAreaErrorKind<_>| OutputError::Plot {
+            title: title.to_string(),
+            message: e.to_string(),
+        };
+        root.fill(&WHITE).map_err(e)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(260)
+            .build_cartesian_2d(-1.1 * m..1.1 * m, (0..n as i32).into_segmented())
+            .map_err(e)?;
+        // segment j (from the bottom) holds bar n - 1 - j, so the first bar is at the top
+        let label = |y: &SegmentValue<i32>| match y {
+            SegmentValue::CenterOf(j) if (*j as usize) < n => bars[n - 1 - *j as usize].0.clone(),
+            _ => String::new(),
+        };
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_labels(n)
+            .y_label_formatter(&label)
+            .disable_y_mesh()
+            .draw()
+            .map_err(e)?;
+        chart
+            .draw_series(bars.iter().enumerate().map(|(k, (_, v))| {
+                let j = (n - 1 - k) as i32;
+                let c = if *v >= 0.0 { RED } else { BLUE };
+                let mut r = Rectangle::new(
+                    [
+                        (0.0, SegmentValue::Exact(j)),
+                        (*v, SegmentValue::Exact(j + 1)),
+                    ],
+                    c.mix(0.8).filled(),
+                );
+                r.set_margin(4, 4, 0, 0);
+                r
+            }))
+            .map_err(e)?;
+        root.present().map_err(e)?;
+    }
+    Ok(svg)
+}
+
 /// DejaVu Sans (data/fonts, Bitstream Vera licence), so that PNG plots have text on any machine.
 const FONT: &[u8] = include_bytes!("../data/fonts/DejaVuSans.ttf");
 

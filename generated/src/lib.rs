@@ -87,7 +87,7 @@ impl FunctionInfo {
     }
 }
 /// Every generated function.
-pub static FUNCTIONS: [FunctionInfo; 10] = [
+pub static FUNCTIONS: [FunctionInfo; 12] = [
     crate::FunctionInfo {
         model: "opcheck",
         name: "ops",
@@ -177,6 +177,24 @@ pub static FUNCTIONS: [FunctionInfo; 10] = [
         n_work: wheelset::forces_jac::N_WORK,
         n_ops: wheelset::forces_jac::N_OPS,
         eval: wheelset::forces_jac::eval_dyn,
+    },
+    crate::FunctionInfo {
+        model: "wheelset",
+        name: "mass_matrix_dp",
+        inputs: &wheelset::mass_matrix_dp::INPUTS,
+        outputs: &wheelset::mass_matrix_dp::OUTPUTS,
+        n_work: wheelset::mass_matrix_dp::N_WORK,
+        n_ops: wheelset::mass_matrix_dp::N_OPS,
+        eval: wheelset::mass_matrix_dp::eval_dyn,
+    },
+    crate::FunctionInfo {
+        model: "wheelset",
+        name: "forces_jac_dp",
+        inputs: &wheelset::forces_jac_dp::INPUTS,
+        outputs: &wheelset::forces_jac_dp::OUTPUTS,
+        n_work: wheelset::forces_jac_dp::N_WORK,
+        n_ops: wheelset::forces_jac_dp::N_OPS,
+        eval: wheelset::forces_jac_dp::eval_dyn,
     },
 ];
 /// The generated function `model.name`, if there is one.

@@ -57,6 +57,15 @@ class Wheelset:
 
     def functions(self):
         q, qd, v, p = self.q, self.qd, self.speed, self.p
+        # directional derivatives in parameter space (forward mode): for a direction dp, the change of the mass
+        # matrix and of the force Jacobians; with dp = e_k, their derivatives in parameter k (the state matrix's
+        # dA/dp of the eigenvalue sensitivity, src/stability/wheelset.rs)
+        dp = ca.SX.sym("dp", len(PARAMS))
+        jq, jqd = ca.jacobian(self.force, q), ca.jacobian(self.force, qd)
+
+        def along(m):
+            return ca.reshape(ca.jtimes(ca.vec(m), p, dp), m.size1(), m.size2())
+
         return [
             ca.Function("mass_matrix", [p], [self.mass], ["p"], ["mass"]),
             ca.Function("forces", [q, qd, v, p], [self.force], ["q", "qd", "speed", "p"], ["f"]),
@@ -66,6 +75,14 @@ class Wheelset:
                 [ca.jacobian(self.force, q), ca.jacobian(self.force, qd)],
                 ["q", "qd", "speed", "p"],
                 ["df_dq", "df_dqd"],
+            ),
+            ca.Function("mass_matrix_dp", [p, dp], [along(self.mass)], ["p", "dp"], ["dmass"]),
+            ca.Function(
+                "forces_jac_dp",
+                [q, qd, v, p, dp],
+                [along(jq), along(jqd)],
+                ["q", "qd", "speed", "p", "dp"],
+                ["ddf_dq", "ddf_dqd"],
             ),
         ]
 

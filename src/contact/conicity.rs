@@ -71,10 +71,16 @@ impl DeltaR {
     /// The mean of Delta r and its first sine harmonic over the motion `y_c + a sin(tau)`.
     fn harmonics(&self, y_c: f64, a: f64) -> (f64, f64) {
         const N: usize = 4000;
+        // sin(tau) at the N midpoints of the cycle, computed once per process (the same for every call)
+        static SIN: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
+        let sin = SIN.get_or_init(|| {
+            (0..N)
+                .map(|k| ((k as f64 + 0.5) / N as f64 * 2.0 * std::f64::consts::PI).sin())
+                .collect()
+        });
         let (mut m, mut s) = (0.0, 0.0);
-        for k in 0..N {
-            let tau = (k as f64 + 0.5) / N as f64 * 2.0 * std::f64::consts::PI;
-            let (st, d) = (tau.sin(), self.at(y_c + a * tau.sin()));
+        for &st in sin {
+            let d = self.at(y_c + a * st);
             m += d;
             s += d * st;
         }

@@ -18,6 +18,7 @@ pub mod label;
 pub mod linearise;
 pub mod nonlinear;
 pub mod search;
+pub mod sensitivity;
 pub mod study;
 pub mod wheelset;
 

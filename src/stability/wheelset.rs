@@ -101,6 +101,56 @@ impl SingleWheelset {
         Ok(a)
     }
 
+    /// The change of the state matrix along the parameter direction `dp` (`dA = sum_k dp_k dA/dp_k`), from the
+    /// generated forward-mode derivatives `mass_matrix_dp` and `forces_jac_dp`: with `A = [[0, I], [M^-1 K_q,
+    /// M^-1 K_qd]]` and M diagonal, `d(M^-1 K) = M^-1 dK - M^-1 dM M^-1 K`.
+    pub fn matrix_dp(
+        &self,
+        speed: f64,
+        dp: &[f64; gen::N_PARAMS],
+    ) -> Result<DMatrix<f64>, StabilityError> {
+        let a = self.matrix(speed)?;
+        let (q, qd) = ([0.0; 2], [0.0; 2]);
+        use gen::forces_jac_dp as fd;
+        use gen::mass_matrix as mm;
+        use gen::mass_matrix_dp as md;
+        let mut mass = [0.0; mm::MASS_NNZ];
+        gen::mass_matrix::eval(&self.p, &mut mass, &mut [0.0; mm::N_WORK]);
+        let mut dmass = [0.0; md::DMASS_NNZ];
+        md::eval(&self.p, dp, &mut dmass, &mut [0.0; md::N_WORK]);
+        let mut dq = [0.0; fd::DDF_DQ_NNZ];
+        let mut dqd = [0.0; fd::DDF_DQD_NNZ];
+        fd::eval(
+            &q,
+            &qd,
+            &[speed],
+            &self.p,
+            dp,
+            &mut dq,
+            &mut dqd,
+            &mut [0.0; fd::N_WORK],
+        );
+        let dense = |colind: &'static [usize], row: &'static [usize], v: &[f64]| {
+            let mut sp = Sparse::new(2, 2, colind, row);
+            sp.values.copy_from_slice(v);
+            sp.to_dense()
+        };
+        let m = dense(&mm::MASS_COLIND, &mm::MASS_ROW, &mass);
+        let dm = dense(&md::DMASS_COLIND, &md::DMASS_ROW, &dmass);
+        let dkq = dense(&fd::DDF_DQ_COLIND, &fd::DDF_DQ_ROW, &dq);
+        let dkv = dense(&fd::DDF_DQD_COLIND, &fd::DDF_DQD_ROW, &dqd);
+        let mut da = DMatrix::zeros(4, 4);
+        for i in 0..2 {
+            let mi = m[(i, i)];
+            for j in 0..2 {
+                // a's lower rows hold M^-1 K: d = M^-1 dK - (dM / M) (M^-1 K)
+                da[(2 + i, j)] = dkq[(i, j)] / mi - dm[(i, i)] / mi * a[(2 + i, j)];
+                da[(2 + i, 2 + j)] = dkv[(i, j)] / mi - dm[(i, i)] / mi * a[(2 + i, 2 + j)];
+            }
+        }
+        Ok(da)
+    }
+
     /// Closed-form critical speed (m/s) for infinitely large creep coefficients (Wickens; Iwnicki, Handbook of
     /// Railway Vehicle Dynamics, ch. 9): V_c^2 = (r0 b0 / gamma) (k_psi + k_y b0^2) / (I + m b0^2).
     pub fn closed_form_critical_speed(&self) -> f64 {

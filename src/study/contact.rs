@@ -86,16 +86,19 @@ pub struct ConicityCurve {
 
 /// The conicity of `dr` at each of `amplitudes` (m); `name` labels the plot.
 pub fn conicity_curve(dr: &DeltaR, amplitudes: &[f64], name: &str) -> ConicityCurve {
-    let mut unreachable = Vec::new();
-    let points = amplitudes
+    use rayon::prelude::*;
+    // the amplitudes in parallel (each its own centre search)
+    let results: Vec<(f64, Result<f64, String>)> = amplitudes
+        .par_iter()
+        .map(|&a| (a, dr.equivalent_conicity(a).map_err(|e| e.to_string())))
+        .collect();
+    let unreachable: Vec<&String> = results
         .iter()
-        .map(|&a| match dr.equivalent_conicity(a) {
-            Ok(c) => (a, Some(c)),
-            Err(e) => {
-                unreachable.push(e.to_string());
-                (a, None)
-            }
-        })
+        .filter_map(|(_, r)| r.as_ref().err())
+        .collect();
+    let points = results
+        .iter()
+        .map(|(a, r)| (*a, r.as_ref().ok().copied()))
         .collect();
     if let Some(first) = unreachable.first() {
         log::warn!(

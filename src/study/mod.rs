@@ -14,6 +14,7 @@ pub mod linear;
 pub mod nonlinear;
 pub mod parameter;
 pub mod run;
+pub mod sensitivity;
 pub mod truck;
 
 use std::path::{Path, PathBuf};

@@ -6,6 +6,6 @@ pub const CASADI_VERSION: &str = "3.8.2";
 pub const DESCRIPTION: &str = "every supported CasADi operation, for the semantics test";
 pub const FUNCTIONS: [&str; 1] = ["ops"];
 pub const MODEL: &str = "opcheck";
-pub const MODEL_SOURCES_SHA256: &str = "e748d7096de3a3a314996bc0d76374678da9d6a2ef259fa40152b54d9978ca4e";
+pub const MODEL_SOURCES_SHA256: &str = "b9c0bc81aa51ed79197473fd42ce20742e6920c9ca5c3be5e0824073b06acb3d";
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
 pub const GENERATOR_FINGERPRINT: &str = "f627eef67de76a7c";

@@ -245,7 +245,7 @@ pub const FUNCTIONS: [&str; 6] = [
 ];
 pub const GRAVITY: f64 = 9.81f64;
 pub const MODEL: &str = "wagon";
-pub const MODEL_SOURCES_SHA256: &str = "e748d7096de3a3a314996bc0d76374678da9d6a2ef259fa40152b54d9978ca4e";
+pub const MODEL_SOURCES_SHA256: &str = "b9c0bc81aa51ed79197473fd42ce20742e6920c9ca5c3be5e0824073b06acb3d";
 /// The parameter vector `p`, in order: name (`section.key` of the TOML file), unit, constraint.
 pub const PARAMS: [crate::ParamInfo; 53] = [
     crate::ParamInfo {

@@ -4,12 +4,20 @@
 pub mod mass_matrix;
 pub mod forces;
 pub mod forces_jac;
+pub mod mass_matrix_dp;
+pub mod forces_jac_dp;
 pub const BODIES: [&str; 1] = ["wheelset"];
 pub const CASADI_VERSION: &str = "3.8.2";
 pub const DESCRIPTION: &str = "single conical wheelset on lateral and yaw springs, linear creep (model/threepiece_model/wheelset.py)";
-pub const FUNCTIONS: [&str; 3] = ["mass_matrix", "forces", "forces_jac"];
+pub const FUNCTIONS: [&str; 5] = [
+    "mass_matrix",
+    "forces",
+    "forces_jac",
+    "mass_matrix_dp",
+    "forces_jac_dp",
+];
 pub const MODEL: &str = "wheelset";
-pub const MODEL_SOURCES_SHA256: &str = "e748d7096de3a3a314996bc0d76374678da9d6a2ef259fa40152b54d9978ca4e";
+pub const MODEL_SOURCES_SHA256: &str = "b9c0bc81aa51ed79197473fd42ce20742e6920c9ca5c3be5e0824073b06acb3d";
 /// The parameter vector `p`, in order: name (`section.key` of the TOML file), unit, constraint.
 pub const PARAMS: [crate::ParamInfo; 9] = [
     crate::ParamInfo {

@@ -80,6 +80,11 @@ pub enum Command {
     /// --out/results.csv / results.parquet (one row per case). Resumable: a complete case is not run again. With
     /// --slurm, writes and submits a Slurm job array of --shards tasks and a dependent merge instead.
     Sweep(SweepArgs),
+    /// Sensitivity of the linear critical speed to every vehicle parameter: sensitivity.csv
+    /// (`parameter,unit,value,dvc_dp,elasticity`, ranked by |elasticity|), sensitivity.json and a tornado plot of
+    /// the ten largest (sensitivity.svg/.png) in --out. With --speed V, the least damped mode's damping ratio at V
+    /// instead (`dzeta_dp`). From one eigen-analysis: d lambda/dp = w^H (dA/dp) v / (w^H v).
+    Sensitivity(SensitivityArgs),
     /// Merge the folders of a sweep's shards into one table (--out/results.csv, results.parquet), checking that
     /// every case of the sweep is complete in exactly one of them.
     Merge(MergeArgs),
@@ -108,6 +113,37 @@ pub struct SweepArgs {
     /// with --slurm: wait for the merge job and print the merged table's summary
     #[arg(long, requires = "slurm")]
     pub wait: bool,
+}
+
+#[derive(clap::Args)]
+pub struct SensitivityArgs {
+    /// built-in case name or scenario file (TOML)
+    pub case: String,
+    /// output folder
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// the parameters, comma separated, as named in the parameter files (`nest.ky,carbody.mass`); default all
+    #[arg(long)]
+    pub params: Option<String>,
+    /// the damping ratio's sensitivity at this speed (m/s) instead of the critical speed's
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// speed range of the critical speed search (m/s): lowest, highest, grid step (default: the scenario's
+    /// [stability] range, step 1)
+    #[arg(long)]
+    pub v_min: Option<f64>,
+    #[arg(long)]
+    pub v_max: Option<f64>,
+    #[arg(long)]
+    pub v_step: Option<f64>,
+    /// bisection tolerance of the search (m/s), default 0.01
+    #[arg(long)]
+    pub tol: Option<f64>,
+    /// relative step of the differences of the state matrix in each parameter
+    #[arg(long, default_value_t = 1e-4)]
+    pub rel_step: f64,
+    #[command(flatten)]
+    pub linear: LinearArgs,
 }
 
 #[derive(clap::Args)]
@@ -417,9 +453,11 @@ pub fn parse_range(s: &str) -> Result<Vec<f64>> {
         "--amplitudes-mm `{s}`: expected FROM:STEP:TO, finite, with 0 < FROM <= TO and STEP > 0"
     );
     let n = ((p[2] - p[0]) / p[1] + 1e-9).floor();
+    // each amplitude is a search for its oscillation's centre (about 10 ms)
     anyhow::ensure!(
-        n <= 100_000.0,
-        "--amplitudes-mm `{s}`: {n} amplitudes; at most 100000"
+        n < 500.0,
+        "--amplitudes-mm `{s}`: {} amplitudes; at most 500",
+        n + 1.0
     );
     let n = n as usize;
     Ok((0..=n).map(|k| p[0] + k as f64 * p[1]).collect())

@@ -80,6 +80,7 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::Profiles) => profiles()?,
         Some(Command::Info { params }) => info(&params)?,
         Some(Command::Sweep(a)) => sweep(&a)?,
+        Some(Command::Sensitivity(a)) => sensitivity(&a)?,
         Some(Command::Merge(a)) => {
             let t = threepiece::sweep::merge::merge(&a.dirs, &a.out)?;
             log::info!("merged {} cases into {}", t.rows(), a.out.display());
@@ -454,6 +455,70 @@ fn sweep(a: &SweepArgs) -> Result<()> {
         o.ran,
         o.failed,
         a.out.join("results.csv").display()
+    );
+    Ok(())
+}
+
+fn sensitivity(a: &SensitivityArgs) -> Result<()> {
+    let sc = Scenario::load(&a.case)?;
+    let st = &sc.stability;
+    let search = SpeedSearch {
+        v_min: a.v_min.unwrap_or(st.v_min),
+        v_max: a.v_max.unwrap_or(st.v_max),
+        step: a.v_step.unwrap_or(1.0),
+        tol: a.tol.unwrap_or(0.01),
+    };
+    anyhow::ensure!(
+        search.v_min.is_finite()
+            && search.v_max.is_finite()
+            && search.v_min >= MIN_SPEED
+            && search.v_max > search.v_min
+            && search.v_max <= 200.0,
+        "--v-min {} --v-max {}: expected {MIN_SPEED} <= v-min < v-max <= 200 m/s",
+        search.v_min,
+        search.v_max
+    );
+    for (name, v) in [("--v-step", search.step), ("--tol", search.tol)] {
+        anyhow::ensure!(
+            v.is_finite() && v > 0.0 && (search.v_max - search.v_min) / v <= 100_000.0,
+            "{name} {v}: expected a positive value (m/s), at most 100000 steps over the range"
+        );
+    }
+    if let Some(v) = a.speed {
+        anyhow::ensure!(
+            (MIN_SPEED..=200.0).contains(&v),
+            "--speed {v}: expected a speed from {MIN_SPEED} to 200 m/s"
+        );
+    }
+    let opts = study::sensitivity::SensitivityOptions {
+        choice: a.linear.choice(),
+        search,
+        speed: a.speed,
+        params: a
+            .params
+            .as_deref()
+            .map(|l| l.split(',').map(|n| n.trim().to_string()).collect()),
+        rel_step: a.rel_step,
+    };
+    let r = study::sensitivity::run(&sc, &opts)?;
+    r.write(&a.out)?;
+    let top: Vec<String> = r
+        .parameters
+        .iter()
+        .take(3)
+        .map(|p| format!("{} {:+.3}", p.parameter, p.elasticity))
+        .collect();
+    log::info!(
+        "case {}: {} at {:.2} m/s ({}), {} parameters in {:.2} s (search {:.2} s); largest elasticities {} -> {}",
+        a.case,
+        if r.critical_speed_m_s.is_some() { "critical speed" } else { "damping ratio" },
+        r.speed_m_s,
+        r.mode_label,
+        r.parameters.len(),
+        r.sensitivity_wall_time_s,
+        r.search_wall_time_s,
+        top.join(", "),
+        a.out.display()
     );
     Ok(())
 }

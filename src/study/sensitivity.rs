@@ -1,0 +1,322 @@
+//! Sensitivity of the linear critical speed (or, below it, of the least damped mode's damping ratio) to every
+//! vehicle parameter: which parameter moves the hunting speed, and by how much.
+//!
+//! At the critical speed `V_c` the critical eigenvalue `lambda` of the state matrix `A(V, p)` has `Re lambda = 0`.
+//! With its right and left eigenvectors ([`crate::stability::sensitivity`]),
+//! `d lambda/dp = w^H (dA/dp) v / (w^H v)` and `dV_c/dp = -Re(d lambda/dp) / Re(d lambda/dV)`, one eigen-analysis
+//! for all parameters. `dA/dp` is the total derivative of the linearisation: the equilibrium found again (the
+//! static equilibrium that the linearisation is taken about moves with the masses, stiffnesses and geometry), the
+//! contact linearisation at the new wheel loads (and, for the wheel radius, a contact table at the new radius), the
+//! generated model at the new parameters; it is taken by central differences of the assembled `A` with a relative
+//! step (default 1e-4; forward where the parameter's constraint forbids the step below). `dA/dV` likewise in speed.
+//! The elasticity `(p / V_c) dV_c/dp` is the percentage change of the critical speed per percent of the parameter.
+
+use super::linear::{self, LinearChoice, SpeedSearch};
+use super::{create_dir, write_json, write_text, StudyError};
+use crate::layout::N_DOF;
+use crate::scenario::Scenario;
+use crate::stability::sensitivity::{damping_ratio_derivative, EigenPair};
+use crate::stability::{self, eigenvalues, label_mode, StabilityError, WagonLinear};
+use nalgebra::{Complex, DMatrix};
+use std::path::Path;
+use threepiece_generated::wagon::PARAMS;
+
+/// What to differentiate, and how.
+#[derive(Debug, Clone)]
+pub struct SensitivityOptions {
+    pub choice: LinearChoice,
+    /// the critical speed search (straight track)
+    pub search: SpeedSearch,
+    /// None: the critical speed's sensitivity; Some(V): the least damped mode's damping ratio at V (m/s)
+    pub speed: Option<f64>,
+    /// the parameters (`section.name`); None for every vehicle parameter
+    pub params: Option<Vec<String>>,
+    /// relative step of the central differences of A
+    pub rel_step: f64,
+}
+
+/// One parameter's row.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ParameterRow {
+    /// as in the parameter files: `section.name`
+    pub parameter: String,
+    pub unit: &'static str,
+    pub value: f64,
+    /// dV_c/dp (m/s per unit), or d zeta/dp (per unit) in the damping ratio study
+    pub derivative: f64,
+    /// (p / V_c) dV_c/dp, or (p / zeta) d zeta/dp
+    pub elasticity: f64,
+    /// d lambda/dp (1/s per unit)
+    pub dlambda_dp_re: f64,
+    pub dlambda_dp_im: f64,
+    /// the step of the difference (in the parameter's unit) and its kind
+    pub step: f64,
+    pub difference: &'static str,
+}
+
+/// `sensitivity.json`.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SensitivityReport {
+    pub case: String,
+    /// "critical_speed" or "damping_ratio"
+    pub quantity: &'static str,
+    /// the linear critical speed (critical speed study)
+    pub critical_speed_m_s: Option<f64>,
+    /// the speed of the eigen-analysis: V_c, or the given speed
+    pub speed_m_s: f64,
+    pub mode_label: String,
+    pub eigenvalue_re_1_s: f64,
+    pub eigenvalue_im_1_s: f64,
+    pub mode_freq_hz: f64,
+    pub damping_ratio: f64,
+    /// Re(d lambda/dV) at V_c (1/s per m/s): how fast the mode loses damping with speed
+    pub dre_dv: Option<f64>,
+    pub method: &'static str,
+    pub settings: stability::LinearSettings,
+    /// ranked by |elasticity|, largest first
+    pub parameters: Vec<ParameterRow>,
+    pub search_wall_time_s: f64,
+    pub sensitivity_wall_time_s: f64,
+}
+
+const METHOD: &str = "d lambda/dp = w^H (dA/dp) v / (w^H v) at the eigenvalue; dA/dp (and dA/dV) by central differences \
+                      of the assembled linearisation, the equilibrium and contact linearisation found again at each step";
+
+/// The sensitivity study of `sc` (see the module's text).
+pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport, StudyError> {
+    use rayon::prelude::*;
+    if !(opts.rel_step.is_finite() && opts.rel_step > 0.0 && opts.rel_step < 0.1) {
+        return Err(StudyError::Argument {
+            name: "--rel-step",
+            value: opts.rel_step.to_string(),
+            expected: "a relative step in (0, 0.1)".into(),
+        });
+    }
+    let names: Vec<&'static str> = match &opts.params {
+        None => PARAMS.iter().map(|i| i.name).collect(),
+        Some(list) => {
+            if list.is_empty() {
+                return Err(StudyError::Argument {
+                    name: "--params",
+                    value: "(empty)".into(),
+                    expected: "at least one parameter name".into(),
+                });
+            }
+            list.iter()
+                .map(|n| {
+                    PARAMS
+                        .iter()
+                        .find(|i| i.name == n.trim())
+                        .map(|i| i.name)
+                        .ok_or_else(|| StudyError::Argument {
+                            name: "--params",
+                            value: format!("`{}`", n.trim()),
+                            expected: format!(
+                                "vehicle parameters as named in the parameter files: {}",
+                                PARAMS.iter().map(|i| i.name).collect::<Vec<_>>().join(", ")
+                            ),
+                        })
+                })
+                .collect::<Result<_, _>>()?
+        }
+    };
+    let t0 = std::time::Instant::now();
+    let cfg = linear::inputs(sc, &opts.choice)?;
+    let mut w = linear::build(cfg, &opts.choice, None)?;
+    let (speed, critical) = match opts.speed {
+        Some(v) => (v, None),
+        None => {
+            let s = &opts.search;
+            let study = stability::linear_study(&mut w, s.v_min, s.v_max, s.step, s.tol)?;
+            match study.critical.critical_speed_m_s {
+                Some(vc) => (vc, Some(vc)),
+                None => {
+                    return Err(StudyError::Argument {
+                        name: "--v-min/--v-max",
+                        value: format!("{}-{} m/s", s.v_min, s.v_max),
+                        expected: format!(
+                            "a range in which case {} has a linear critical speed (none found; give --speed V \
+                             for the damping ratio's sensitivity below it, or other element states)",
+                            sc.case
+                        ),
+                    })
+                }
+            }
+        }
+    };
+    let search_wall = t0.elapsed().as_secs_f64();
+    let t1 = std::time::Instant::now();
+    let a = w.matrix(speed)?;
+    let ls = eigenvalues(&a, speed)?;
+    let l = match critical {
+        // the mode that crosses: the largest real part
+        Some(_) => stability::max_growth(&ls).1,
+        // the least damped mode (eigenvalues come least damped first), rigid-body modes left out
+        None => ls
+            .iter()
+            .copied()
+            .find(|l| l.norm() >= stability::NEUTRAL)
+            .ok_or(StabilityError::NoConvergence {
+                n: a.nrows(),
+                speed,
+            })?,
+    };
+    let pair = EigenPair::new(&a, l).ok_or_else(|| StudyError::Argument {
+        name: "mode",
+        value: format!("{l}"),
+        expected: "a simple eigenvalue (this one is defective: no first-order sensitivity)".into(),
+    })?;
+    let mode_label = label_mode(&stability::eigenvector(&a, l, N_DOF), &w.labeller()).0;
+    let dre_dv = match critical {
+        Some(vc) => {
+            let h = opts.rel_step.max(1e-4) * vc;
+            let da = (w.matrix(vc + h)? - w.matrix(vc - h)?) / (2.0 * h);
+            Some(pair.derivative(&da).re)
+        }
+        None => None,
+    };
+    let lam = pair.lambda;
+    let zeta = stability::damping_ratio(lam);
+    let rows: Vec<Result<ParameterRow, StudyError>> = names
+        .par_iter()
+        .map(|&name| {
+            let info = PARAMS
+                .iter()
+                .find(|i| i.name == name)
+                .expect("a known name");
+            let value = sc.params.get(name).expect("a known name");
+            let h = opts.rel_step * if value != 0.0 { value.abs() } else { 1.0 };
+            let matrix_at = |x: f64| -> Result<Option<DMatrix<f64>>, StudyError> {
+                let mut s2 = sc.clone();
+                if s2.params.set(name, x).is_err() {
+                    return Ok(None);
+                }
+                let cfg = linear::inputs(&s2, &opts.choice)?;
+                let mut w2: WagonLinear = linear::build(cfg, &opts.choice, None)?;
+                Ok(Some(w2.matrix(speed)?))
+            };
+            let (da, difference) = match (matrix_at(value + h)?, matrix_at(value - h)?) {
+                (Some(up), Some(down)) => ((up - down) / (2.0 * h), "central"),
+                (Some(up), None) => ((up - &a) / h, "forward"),
+                (None, Some(down)) => ((&a - down) / h, "backward"),
+                (None, None) => {
+                    return Err(StudyError::Argument {
+                        name: "--params",
+                        value: name.to_string(),
+                        expected: format!("a parameter whose value {value} can be stepped by {h}"),
+                    })
+                }
+            };
+            let dl: Complex<f64> = pair.derivative(&da);
+            let (derivative, elasticity) = match (critical, dre_dv) {
+                (Some(vc), Some(g)) => {
+                    let d = -dl.re / g;
+                    (d, value / vc * d)
+                }
+                _ => {
+                    let d = damping_ratio_derivative(lam, dl);
+                    (d, value / zeta * d)
+                }
+            };
+            Ok(ParameterRow {
+                parameter: name.to_string(),
+                unit: info.unit,
+                value,
+                derivative,
+                elasticity,
+                dlambda_dp_re: dl.re,
+                dlambda_dp_im: dl.im,
+                step: h,
+                difference,
+            })
+        })
+        .collect();
+    let mut parameters = rows.into_iter().collect::<Result<Vec<_>, _>>()?;
+    parameters.sort_by(|a, b| {
+        let key = |r: &ParameterRow| {
+            if r.elasticity.is_finite() {
+                r.elasticity.abs()
+            } else {
+                -1.0
+            }
+        };
+        key(b).total_cmp(&key(a))
+    });
+    Ok(SensitivityReport {
+        case: sc.case.clone(),
+        quantity: if critical.is_some() {
+            "critical_speed"
+        } else {
+            "damping_ratio"
+        },
+        critical_speed_m_s: critical,
+        speed_m_s: speed,
+        mode_label,
+        eigenvalue_re_1_s: lam.re,
+        eigenvalue_im_1_s: lam.im,
+        mode_freq_hz: lam.im / (2.0 * std::f64::consts::PI),
+        damping_ratio: zeta,
+        dre_dv,
+        method: METHOD,
+        settings: opts.choice.settings,
+        parameters,
+        search_wall_time_s: search_wall,
+        sensitivity_wall_time_s: t1.elapsed().as_secs_f64(),
+    })
+}
+
+impl SensitivityReport {
+    /// `sensitivity.csv`: `parameter,unit,value,dvc_dp,elasticity` (or `dzeta_dp` in the damping ratio study),
+    /// ranked by |elasticity|.
+    pub fn to_csv(&self) -> String {
+        let d = if self.quantity == "critical_speed" {
+            "dvc_dp"
+        } else {
+            "dzeta_dp"
+        };
+        let mut s = format!("parameter,unit,value,{d},elasticity\n");
+        for r in &self.parameters {
+            s += &format!(
+                "{},{},{},{:e},{}\n",
+                r.parameter, r.unit, r.value, r.derivative, r.elasticity
+            );
+        }
+        s
+    }
+
+    /// `sensitivity.csv`, `sensitivity.json` and the tornado plot `sensitivity.svg/.png` of the ten largest
+    /// elasticities into `dir`.
+    pub fn write(&self, dir: &Path) -> Result<(), StudyError> {
+        create_dir(dir)?;
+        write_text(&dir.join("sensitivity.csv"), &self.to_csv())?;
+        write_json(&dir.join("sensitivity.json"), self)?;
+        let bars: Vec<(String, f64)> = self
+            .parameters
+            .iter()
+            .filter(|r| r.elasticity.is_finite())
+            .take(10)
+            .map(|r| (r.parameter.clone(), r.elasticity))
+            .collect();
+        let (title, x) = match self.critical_speed_m_s {
+            Some(vc) => (
+                format!(
+                    "case {}: critical speed {vc:.2} m/s ({}), the 10 largest elasticities",
+                    self.case, self.mode_label
+                ),
+                "elasticity (p / V_c) dV_c/dp",
+            ),
+            None => (
+                format!(
+                    "case {} at {} m/s: damping ratio {:.4} ({}), the 10 largest elasticities",
+                    self.case, self.speed_m_s, self.damping_ratio, self.mode_label
+                ),
+                "elasticity (p / zeta) d zeta/dp",
+            ),
+        };
+        if !bars.is_empty() {
+            let svg = crate::output::tornado_svg(&title, x, &bars)?;
+            crate::output::write_plot(&dir.join("sensitivity"), &svg)?;
+        }
+        Ok(())
+    }
+}
