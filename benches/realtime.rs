@@ -17,6 +17,31 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// The adapters' stick / static-limit / slip fractions (the state column: 0, 1, 2 at each output sample) of two
+/// runs: the largest difference over the 8 adapters per state, and the largest share not stuck in `b`.
+fn state_fractions(
+    a: &threepiece::simulate::History,
+    b: &threepiece::simulate::History,
+) -> ([f64; 3], f64) {
+    let names = threepiece::layout::ElementLayout::new();
+    let mut worst = [0.0f64; 3];
+    let mut moving = 0.0f64;
+    for n in names.adapter_names() {
+        let c = format!("{n}_state");
+        let frac = |h: &threepiece::simulate::History| {
+            let s = h.column(&c).unwrap();
+            let k = s.len().max(1) as f64;
+            [0.0, 1.0, 2.0].map(|m| s.iter().filter(|&&v| v == m).count() as f64 / k)
+        };
+        let (fa, fb) = (frac(a), frac(b));
+        for m in 0..3 {
+            worst[m] = worst[m].max((fa[m] - fb[m]).abs());
+        }
+        moving = moving.max(fb[1] + fb[2]);
+    }
+    (worst, moving)
+}
+
 fn main() {
     let sc = Scenario::load("4.2").unwrap();
     let table = default_table(sc.params.get("wheelset.wheel_radius").unwrap()).unwrap();
@@ -85,24 +110,8 @@ fn main() {
         println!(
             "accuracy_{d}m_vs_{factor}x_tighter,wheel_1R_Q_max_diff_N,{dq:.1},of_max_N,{sq:.1}"
         );
-        // the adapters' stick / static-limit / slip fractions (the state column: 0, 1, 2 at each output sample),
-        // the largest difference over the 8 adapters, in percentage points
-        let names = threepiece::layout::ElementLayout::new();
-        let mut worst = [0.0f64; 3];
-        let mut slip_max = 0.0f64;
-        for n in names.adapter_names() {
-            let c = format!("{n}_state");
-            let frac = |h: &threepiece::simulate::History| {
-                let s = h.column(&c).unwrap();
-                let k = s.len().max(1) as f64;
-                [0.0, 1.0, 2.0].map(|m| s.iter().filter(|&&v| v == m).count() as f64 / k)
-            };
-            let (fa, fb) = (frac(&a), frac(&b));
-            for m in 0..3 {
-                worst[m] = worst[m].max((fa[m] - fb[m]).abs());
-            }
-            slip_max = slip_max.max(fb[2] + fb[1]);
-        }
+        // the adapters' state fractions, the largest difference over the 8 adapters, in percentage points
+        let (worst, slip_max) = state_fractions(&a, &b);
         println!(
             "accuracy_{d}m_vs_{factor}x_tighter,adapter_state_fraction_max_diff_pct,stick,{:.2},static_limit,{:.2},slip,{:.2},of_largest_not_stuck_pct,{:.2}",
             100.0 * worst[0],
@@ -115,4 +124,22 @@ fn main() {
             sb.wall_time_s, sb.steps
         );
     }
+    // the fractions where the adapters do slide: case 4.1 with the 0.25/0.2 pair over the first 120 m (its
+    // cross-level wave from 20 m to 108 m), default against 10 times tighter
+    let sc1 = Scenario::load("4.1").unwrap();
+    let pair1 = sc1.adapter_pairs[1];
+    let (a, _) = run_variant(&sc1, pair1, &table, 120.0, &opts, None)
+        .map_err(|e| e.2)
+        .unwrap();
+    let (b, _) = run_variant(&sc1, pair1, &table, 120.0, &opts.tighter(10.0), None)
+        .map_err(|e| e.2)
+        .unwrap();
+    let (worst, moving) = state_fractions(&a, &b);
+    println!(
+        "accuracy_case_4_1_0.25_0.2_120m_vs_10x_tighter,adapter_state_fraction_max_diff_pct,stick,{:.2},static_limit,{:.2},slip,{:.2},of_largest_not_stuck_pct,{:.2}",
+        100.0 * worst[0],
+        100.0 * worst[1],
+        100.0 * worst[2],
+        100.0 * moving
+    );
 }

@@ -276,6 +276,13 @@ pub fn write_plot(stem: &Path, svg: &str) -> Result<(), OutputError> {
     write_atomic_bytes(&with(".png"), &png).map_err(io(with(".png")))
 }
 
+/// A column of a Parquet table: doubles that are all present, or optional doubles or UTF-8 texts (None: null).
+pub enum ParquetColumn<'a> {
+    Double(Vec<f64>),
+    OptionalDouble(&'a [Option<f64>]),
+    OptionalText(&'a [Option<String>]),
+}
+
 /// Writes a table of f64 columns as Parquet (one row group, plain encoding, no compression; pandas and polars read
 /// it), through a temporary file and a rename. `header` names the columns, `rows` holds the values row by row.
 pub fn write_parquet_atomic(
@@ -283,7 +290,28 @@ pub fn write_parquet_atomic(
     header: &[String],
     rows: &[Vec<f64>],
 ) -> Result<(), OutputError> {
-    use parquet::data_type::DoubleType;
+    let columns: Vec<ParquetColumn> = (0..header.len())
+        .map(|j| {
+            ParquetColumn::Double(
+                rows.iter()
+                    .map(|r| r.get(j).copied().unwrap_or(f64::NAN))
+                    .collect(),
+            )
+        })
+        .collect();
+    write_parquet_columns(path, "history", header, &columns)
+}
+
+/// Writes named columns as a Parquet table `schema` (one row group, plain encoding, no compression), through a
+/// temporary file and a rename.
+pub fn write_parquet_columns(
+    path: &Path,
+    schema: &str,
+    names: &[String],
+    columns: &[ParquetColumn],
+) -> Result<(), OutputError> {
+    use parquet::basic::{ConvertedType, Repetition, Type as Physical};
+    use parquet::data_type::{ByteArray, ByteArrayType, DoubleType};
     use parquet::file::properties::WriterProperties;
     use parquet::file::writer::SerializedFileWriter;
     use parquet::schema::types::Type;
@@ -296,18 +324,29 @@ pub fn write_parquet_atomic(
         path: path.to_path_buf(),
         source,
     };
-    let fields: Vec<Arc<Type>> = header
+    let fields: Vec<Arc<Type>> = names
         .iter()
-        .map(|name| {
-            Type::primitive_type_builder(name, parquet::basic::Type::DOUBLE)
-                .with_repetition(parquet::basic::Repetition::REQUIRED)
-                .build()
-                .map(Arc::new)
+        .zip(columns)
+        .map(|(name, c)| {
+            let b = match c {
+                ParquetColumn::Double(_) => Type::primitive_type_builder(name, Physical::DOUBLE)
+                    .with_repetition(Repetition::REQUIRED),
+                ParquetColumn::OptionalDouble(_) => {
+                    Type::primitive_type_builder(name, Physical::DOUBLE)
+                        .with_repetition(Repetition::OPTIONAL)
+                }
+                ParquetColumn::OptionalText(_) => {
+                    Type::primitive_type_builder(name, Physical::BYTE_ARRAY)
+                        .with_converted_type(ConvertedType::UTF8)
+                        .with_repetition(Repetition::OPTIONAL)
+                }
+            };
+            b.build().map(Arc::new)
         })
         .collect::<Result<_, _>>()
         .map_err(err)?;
     let schema = Arc::new(
-        Type::group_type_builder("history")
+        Type::group_type_builder(schema)
             .with_fields(fields)
             .build()
             .map_err(err)?,
@@ -318,19 +357,38 @@ pub fn write_parquet_atomic(
         SerializedFileWriter::new(file, schema, Arc::new(WriterProperties::builder().build()))
             .map_err(err)?;
     let mut rg = w.next_row_group().map_err(err)?;
-    let mut col = Vec::with_capacity(rows.len());
-    for j in 0..header.len() {
-        col.clear();
-        col.extend(rows.iter().map(|r| r.get(j).copied().unwrap_or(f64::NAN)));
-        let mut c = rg.next_column().map_err(err)?.ok_or_else(|| {
+    for c in columns {
+        let mut col = rg.next_column().map_err(err)?.ok_or_else(|| {
             err(parquet::errors::ParquetError::General(
-                "the writer has fewer columns than the header".into(),
+                "the writer has fewer columns than the table".into(),
             ))
         })?;
-        c.typed::<DoubleType>()
-            .write_batch(&col, None, None)
-            .map_err(err)?;
-        c.close().map_err(err)?;
+        match c {
+            ParquetColumn::Double(v) => {
+                col.typed::<DoubleType>()
+                    .write_batch(v, None, None)
+                    .map_err(err)?;
+            }
+            ParquetColumn::OptionalDouble(v) => {
+                let def: Vec<i16> = v.iter().map(|x| x.is_some() as i16).collect();
+                let vals: Vec<f64> = v.iter().flatten().copied().collect();
+                col.typed::<DoubleType>()
+                    .write_batch(&vals, Some(&def), None)
+                    .map_err(err)?;
+            }
+            ParquetColumn::OptionalText(v) => {
+                let def: Vec<i16> = v.iter().map(|x| x.is_some() as i16).collect();
+                let vals: Vec<ByteArray> = v
+                    .iter()
+                    .flatten()
+                    .map(|s| ByteArray::from(s.as_str()))
+                    .collect();
+                col.typed::<ByteArrayType>()
+                    .write_batch(&vals, Some(&def), None)
+                    .map_err(err)?;
+            }
+        }
+        col.close().map_err(err)?;
     }
     rg.close().map_err(err)?;
     w.close().map_err(err)?;

@@ -75,7 +75,9 @@ pub struct SensitivityReport {
     pub settings: stability::LinearSettings,
     /// ranked by |elasticity|, largest first
     pub parameters: Vec<ParameterRow>,
+    /// the linearisation's build and (critical speed study) the search (s)
     pub search_wall_time_s: f64,
+    /// the table: every parameter's dA/dp and d lambda/dp (s)
     pub sensitivity_wall_time_s: f64,
 }
 

@@ -216,81 +216,21 @@ impl Table {
     }
 
     fn write_parquet(&self, path: &Path) -> Result<(), SweepError> {
-        use parquet::basic::{ConvertedType, Repetition, Type as Physical};
-        use parquet::data_type::{ByteArray, ByteArrayType, DoubleType};
-        use parquet::file::properties::WriterProperties;
-        use parquet::file::writer::SerializedFileWriter;
-        use parquet::schema::types::Type;
-        use std::sync::Arc;
-        let err = |source: parquet::errors::ParquetError| {
-            SweepError::Output(crate::output::OutputError::Parquet {
-                path: path.to_path_buf(),
-                source,
-            })
-        };
-        let io = |source: std::io::Error| SweepError::Write {
-            path: path.to_path_buf(),
-            source,
-        };
-        let fields: Vec<Arc<Type>> = self
-            .names
+        use crate::output::ParquetColumn;
+        let columns: Vec<ParquetColumn> = self
+            .columns
             .iter()
-            .zip(&self.columns)
-            .map(|(name, c)| {
-                let b = match c {
-                    Column::Num(_) => Type::primitive_type_builder(name, Physical::DOUBLE),
-                    Column::Text(_) => Type::primitive_type_builder(name, Physical::BYTE_ARRAY)
-                        .with_converted_type(ConvertedType::UTF8),
-                };
-                b.with_repetition(Repetition::OPTIONAL)
-                    .build()
-                    .map(Arc::new)
+            .map(|c| match c {
+                Column::Num(v) => ParquetColumn::OptionalDouble(v),
+                Column::Text(v) => ParquetColumn::OptionalText(v),
             })
-            .collect::<Result<_, _>>()
-            .map_err(err)?;
-        let schema = Arc::new(
-            Type::group_type_builder("results")
-                .with_fields(fields)
-                .build()
-                .map_err(err)?,
-        );
-        let tmp = path.with_extension("parquet.tmp");
-        let file = std::fs::File::create(&tmp).map_err(io)?;
-        let mut w =
-            SerializedFileWriter::new(file, schema, Arc::new(WriterProperties::builder().build()))
-                .map_err(err)?;
-        let mut rg = w.next_row_group().map_err(err)?;
-        for c in &self.columns {
-            let mut col = rg.next_column().map_err(err)?.ok_or_else(|| {
-                err(parquet::errors::ParquetError::General(
-                    "the writer has fewer columns than the table".into(),
-                ))
-            })?;
-            match c {
-                Column::Num(v) => {
-                    let def: Vec<i16> = v.iter().map(|x| x.is_some() as i16).collect();
-                    let vals: Vec<f64> = v.iter().flatten().copied().collect();
-                    col.typed::<DoubleType>()
-                        .write_batch(&vals, Some(&def), None)
-                        .map_err(err)?;
-                }
-                Column::Text(v) => {
-                    let def: Vec<i16> = v.iter().map(|x| x.is_some() as i16).collect();
-                    let vals: Vec<ByteArray> = v
-                        .iter()
-                        .flatten()
-                        .map(|s| ByteArray::from(s.as_str()))
-                        .collect();
-                    col.typed::<ByteArrayType>()
-                        .write_batch(&vals, Some(&def), None)
-                        .map_err(err)?;
-                }
-            }
-            col.close().map_err(err)?;
-        }
-        rg.close().map_err(err)?;
-        w.close().map_err(err)?;
-        std::fs::rename(&tmp, path).map_err(io)
+            .collect();
+        Ok(crate::output::write_parquet_columns(
+            path,
+            "results",
+            &self.names,
+            &columns,
+        )?)
     }
 }
 

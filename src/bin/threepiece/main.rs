@@ -509,7 +509,7 @@ fn sensitivity(a: &SensitivityArgs) -> Result<()> {
         .map(|p| format!("{} {:+.3}", p.parameter, p.elasticity))
         .collect();
     log::info!(
-        "case {}: {} at {:.2} m/s ({}), {} parameters in {:.2} s (search {:.2} s); largest elasticities {} -> {}",
+        "case {}: {} at {:.2} m/s ({}), {} parameters in {:.2} s (linearisation and search {:.2} s); largest elasticities {} -> {}",
         a.case,
         if r.critical_speed_m_s.is_some() { "critical speed" } else { "damping ratio" },
         r.speed_m_s,
