@@ -33,6 +33,12 @@ pub struct Options {
     pub atol_pos: f64,
     pub atol_vel: f64,
     pub atol_z: f64,
+    /// the wagon's velocity tolerances weighted by each coordinate's inertia (`atol_vel sqrt(m_ref / m_j)`, m_ref a
+    /// wheelset's mass): an error norm in kinetic energy, in which the light bolsters' and side frames' angular rates
+    /// (which set most steps) count less. Off by default: measured on case 4.2 it takes 1.7 times fewer steps for
+    /// 1.4-1.6 times larger differences from a tight run, about what a looser uniform tolerance trades (README
+    /// "Speed and accuracy"). false: `atol_vel` for every velocity
+    pub energy_norm: bool,
     pub h_init: f64,
     /// a step below this (s) is a failure
     pub h_min: f64,
@@ -52,6 +58,7 @@ impl Default for Options {
             atol_pos: 1e-6,
             atol_vel: 1e-4,
             atol_z: 1e-6,
+            energy_norm: false,
             h_init: 1e-4,
             h_min: 1e-9,
             h_max: 5e-3,
@@ -755,7 +762,17 @@ impl Problem for System {
         if i < N_DOF {
             opts.atol_pos
         } else if i < 2 * N_DOF {
-            opts.atol_vel
+            if opts.energy_norm {
+                // the velocity of coordinate j weighted by its inertia: the same kinetic energy error
+                // 1/2 m_j atol_j^2 for every coordinate, atol_vel itself at a wheelset's mass (its lateral velocity,
+                // the hunting output, keeps the uniform norm's tolerance)
+                let m = self.mass_diag();
+                let m_ref =
+                    m[crate::layout::dof(crate::layout::WHEELSETS[0], crate::layout::Dof::Y)];
+                opts.atol_vel * (m_ref / m[i - N_DOF]).sqrt()
+            } else {
+                opts.atol_vel
+            }
         } else {
             opts.atol_z
         }
@@ -869,6 +886,8 @@ impl Ros2 {
         next_out += dt_out;
         let mut fresh_f0 = true;
         let mut consecutive_rejects = 0usize;
+        // THREEPIECE_TRACE=1 (with RUST_LOG=threepiece::integrate=debug) logs every step; read once per run
+        let trace = std::env::var_os("THREEPIECE_TRACE").is_some();
         while t < t1 - 1e-12 {
             if st.steps + st.rejected >= opts.max_steps {
                 return Err(IntegrationError::TooManySteps { t, steps: st.steps });
@@ -952,7 +971,7 @@ impl Ros2 {
                     ok_eval = false;
                 }
             }
-            if std::env::var_os("THREEPIECE_TRACE").is_some() {
+            if trace {
                 log::debug!(
                     "t {t:.5} h {hf:.3e} err {err:.3e} worst {} {}",
                     worst,

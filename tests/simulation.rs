@@ -658,3 +658,35 @@ fn a_yaw_table_is_the_plain_table_at_zero_yaw() {
         );
     }
 }
+
+/// The energy-weighted error norm (`--energy-norm`): every velocity's absolute tolerance gives the same kinetic
+/// energy error `1/2 m_j atol_j^2` as a wheelset's lateral velocity at `atol_vel`; the uniform norm (the default) is
+/// `atol_vel` throughout; positions and friction states are not weighted.
+#[test]
+fn energy_norm_gives_every_velocity_the_same_kinetic_energy_tolerance() {
+    use threepiece::integrate::Problem;
+    use threepiece::layout::{dof, Dof, N_DOF, WHEELSETS};
+    let sc = Scenario::load("4.2").unwrap();
+    let t = table();
+    let (sys, _) =
+        threepiece::system::System::new(simulate::system_config(&sc, sc.adapter_pairs[0], &t))
+            .unwrap();
+    let u = Options::default();
+    assert!(!u.energy_norm, "the default is the uniform norm");
+    let o = Options {
+        energy_norm: true,
+        ..u
+    };
+    let m = *sys.mass_diag();
+    let e_ref = 0.5 * m[dof(WHEELSETS[0], Dof::Y)] * o.atol_vel * o.atol_vel;
+    for j in 0..N_DOF {
+        let a = sys.atol(N_DOF + j, &o);
+        assert!(
+            (0.5 * m[j] * a * a - e_ref).abs() < 1e-12 * e_ref,
+            "coordinate {j}"
+        );
+        assert_eq!(sys.atol(N_DOF + j, &u), o.atol_vel);
+        assert_eq!(sys.atol(j, &o), o.atol_pos);
+    }
+    assert_eq!(sys.atol(2 * N_DOF, &o), o.atol_z);
+}

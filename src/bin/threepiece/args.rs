@@ -194,6 +194,10 @@ pub struct RunArgs {
     /// steps between Jacobian evaluations of the integrator (default 20)
     #[arg(long)]
     pub jac_age: Option<usize>,
+    /// velocity tolerances weighted by each coordinate's inertia (an error norm in kinetic energy): about 1.7 times
+    /// fewer steps, 1.4-1.6 times larger differences from a tight run (README "Speed and accuracy")
+    #[arg(long)]
+    pub energy_norm: bool,
 }
 
 #[derive(clap::Args)]

@@ -51,6 +51,7 @@ fn run(cli: Cli) -> Result<()> {
                     distance_m: None,
                     rtol: None,
                     jac_age: None,
+                    energy_norm: false,
                 };
                 if let Err(e) = run_case(&args) {
                     eprintln!("threepiece: error: {e:#}");
@@ -308,6 +309,7 @@ fn run_case(a: &RunArgs) -> Result<()> {
         anyhow::ensure!(a >= 1, "--jac-age must be at least 1");
         opts.jac_age_max = a;
     }
+    opts.energy_norm = a.energy_norm;
     let settings = study::run::RunSettings {
         distance_m: distance,
         options: opts,
