@@ -679,10 +679,10 @@ fn energy_norm_gives_every_velocity_the_same_kinetic_energy_tolerance() {
     };
     let m = *sys.mass_diag();
     let e_ref = 0.5 * m[dof(WHEELSETS[0], Dof::Y)] * o.atol_vel * o.atol_vel;
-    for j in 0..N_DOF {
+    for (j, &mj) in m.iter().enumerate() {
         let a = sys.atol(N_DOF + j, &o);
         assert!(
-            (0.5 * m[j] * a * a - e_ref).abs() < 1e-12 * e_ref,
+            (0.5 * mj * a * a - e_ref).abs() < 1e-12 * e_ref,
             "coordinate {j}"
         );
         assert_eq!(sys.atol(N_DOF + j, &u), o.atol_vel);
