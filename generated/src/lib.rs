@@ -87,7 +87,7 @@ impl FunctionInfo {
     }
 }
 /// Every generated function.
-pub static FUNCTIONS: [FunctionInfo; 12] = [
+pub static FUNCTIONS: [FunctionInfo; 16] = [
     crate::FunctionInfo {
         model: "opcheck",
         name: "ops",
@@ -141,6 +141,42 @@ pub static FUNCTIONS: [FunctionInfo; 12] = [
         n_work: wagon::elements_jac::N_WORK,
         n_ops: wagon::elements_jac::N_OPS,
         eval: wagon::elements_jac::eval_dyn,
+    },
+    crate::FunctionInfo {
+        model: "wagon",
+        name: "forces_dp",
+        inputs: &wagon::forces_dp::INPUTS,
+        outputs: &wagon::forces_dp::OUTPUTS,
+        n_work: wagon::forces_dp::N_WORK,
+        n_ops: wagon::forces_dp::N_OPS,
+        eval: wagon::forces_dp::eval_dyn,
+    },
+    crate::FunctionInfo {
+        model: "wagon",
+        name: "elements_dp",
+        inputs: &wagon::elements_dp::INPUTS,
+        outputs: &wagon::elements_dp::OUTPUTS,
+        n_work: wagon::elements_dp::N_WORK,
+        n_ops: wagon::elements_dp::N_OPS,
+        eval: wagon::elements_dp::eval_dyn,
+    },
+    crate::FunctionInfo {
+        model: "wagon",
+        name: "forces_jac_dp",
+        inputs: &wagon::forces_jac_dp::INPUTS,
+        outputs: &wagon::forces_jac_dp::OUTPUTS,
+        n_work: wagon::forces_jac_dp::N_WORK,
+        n_ops: wagon::forces_jac_dp::N_OPS,
+        eval: wagon::forces_jac_dp::eval_dyn,
+    },
+    crate::FunctionInfo {
+        model: "wagon",
+        name: "elements_jac_dp",
+        inputs: &wagon::elements_jac_dp::INPUTS,
+        outputs: &wagon::elements_jac_dp::OUTPUTS,
+        n_work: wagon::elements_jac_dp::N_WORK,
+        n_ops: wagon::elements_jac_dp::N_OPS,
+        eval: wagon::elements_jac_dp::eval_dyn,
     },
     crate::FunctionInfo {
         model: "wagon",

@@ -382,6 +382,15 @@ class Wagon:
         e = self.elements
         edot = ca.jtimes(e, q, qd)
         cse = ca.cse  # common subexpression elimination over each function's outputs
+        # parameter derivatives: the Jacobians of the forces and element kinematics in p (the equilibrium residual's
+        # dR/dp), and the directional derivatives in parameter space of the force and element Jacobians along dp
+        # (dA/dp of the eigenvalue sensitivity, with dp = e_k)
+        dp = ca.SX.sym("dp", p.numel())
+        jq, jqd, g = ca.jacobian(self.force, q), ca.jacobian(self.force, qd), ca.jacobian(e, q)
+
+        def along(m):
+            return ca.reshape(ca.jtimes(ca.vec(m), p, dp), m.size1(), m.size2())
+
         return [
             ca.Function("mass_matrix", [p], [mass], ["p"], ["mass"]),
             ca.Function("forces", [q, qd, tr, v, p], [cse(self.force)], ["q", "qd", "track", "speed", "p"], ["f"]),
@@ -396,6 +405,21 @@ class Wagon:
                 "elements", [q, qd, tr, p], cse([e, edot]), ["q", "qd", "track", "p"], ["e", "e_dot"]
             ),
             ca.Function("elements_jac", [q, tr, p], [cse(ca.jacobian(e, q))], ["q", "track", "p"], ["de_dq"]),
+            ca.Function(
+                "forces_dp", [q, qd, tr, v, p], [cse(ca.jacobian(self.force, p))], ["q", "qd", "track", "speed", "p"],
+                ["df_dp"],
+            ),
+            ca.Function("elements_dp", [q, tr, p], [cse(ca.jacobian(e, p))], ["q", "track", "p"], ["de_dp"]),
+            ca.Function(
+                "forces_jac_dp",
+                [q, qd, tr, v, p, dp],
+                cse([along(jq), along(jqd)]),
+                ["q", "qd", "track", "speed", "p", "dp"],
+                ["ddf_dq", "ddf_dqd"],
+            ),
+            ca.Function(
+                "elements_jac_dp", [q, tr, p, dp], [cse(along(g))], ["q", "track", "p", "dp"], ["dde_dq"]
+            ),
             ca.Function(
                 "energy",
                 [q, qd, tr, v, p],

@@ -6,6 +6,6 @@ pub const CASADI_VERSION: &str = "3.8.2";
 pub const DESCRIPTION: &str = "every supported CasADi operation, for the semantics test";
 pub const FUNCTIONS: [&str; 1] = ["ops"];
 pub const MODEL: &str = "opcheck";
-pub const MODEL_SOURCES_SHA256: &str = "b9c0bc81aa51ed79197473fd42ce20742e6920c9ca5c3be5e0824073b06acb3d";
+pub const MODEL_SOURCES_SHA256: &str = "9f3eaa9813de4200621d5d627f63c775eb23491e8a7f212f86a30557931ef083";
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
 pub const GENERATOR_FINGERPRINT: &str = "f627eef67de76a7c";

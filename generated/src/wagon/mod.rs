@@ -6,6 +6,10 @@ pub mod forces;
 pub mod forces_jac;
 pub mod elements;
 pub mod elements_jac;
+pub mod forces_dp;
+pub mod elements_dp;
+pub mod forces_jac_dp;
+pub mod elements_jac_dp;
 pub mod energy;
 pub mod fixed_loaded;
 pub const BODIES: [&str; 11] = [
@@ -235,17 +239,21 @@ pub const ELEMENTS_WHEELS: [&str; 8] = [
     "wheel_4L",
     "wheel_4R",
 ];
-pub const FUNCTIONS: [&str; 6] = [
+pub const FUNCTIONS: [&str; 10] = [
     "mass_matrix",
     "forces",
     "forces_jac",
     "elements",
     "elements_jac",
+    "forces_dp",
+    "elements_dp",
+    "forces_jac_dp",
+    "elements_jac_dp",
     "energy",
 ];
 pub const GRAVITY: f64 = 9.81f64;
 pub const MODEL: &str = "wagon";
-pub const MODEL_SOURCES_SHA256: &str = "b9c0bc81aa51ed79197473fd42ce20742e6920c9ca5c3be5e0824073b06acb3d";
+pub const MODEL_SOURCES_SHA256: &str = "9f3eaa9813de4200621d5d627f63c775eb23491e8a7f212f86a30557931ef083";
 /// The parameter vector `p`, in order: name (`section.key` of the TOML file), unit, constraint.
 pub const PARAMS: [crate::ParamInfo; 53] = [
     crate::ParamInfo {

@@ -17,7 +17,7 @@ pub const FUNCTIONS: [&str; 5] = [
     "forces_jac_dp",
 ];
 pub const MODEL: &str = "wheelset";
-pub const MODEL_SOURCES_SHA256: &str = "b9c0bc81aa51ed79197473fd42ce20742e6920c9ca5c3be5e0824073b06acb3d";
+pub const MODEL_SOURCES_SHA256: &str = "9f3eaa9813de4200621d5d627f63c775eb23491e8a7f212f86a30557931ef083";
 /// The parameter vector `p`, in order: name (`section.key` of the TOML file), unit, constraint.
 pub const PARAMS: [crate::ParamInfo; 9] = [
     crate::ParamInfo {
