@@ -38,3 +38,18 @@ pub mod wagon;
 
 /// Gravitational acceleration of the model (m/s^2), as emitted from `model/`.
 pub const GRAVITY: f64 = threepiece_generated::wagon::GRAVITY;
+
+/// An error and its causes in one line, `error: cause: cause` (a cause whose text the error already holds is not
+/// repeated), as the command line prints them and the sweep records them.
+pub fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut src = e.source();
+    while let Some(c) = src {
+        let t = c.to_string();
+        if !s.contains(&t) {
+            s += &format!(": {t}");
+        }
+        src = c.source();
+    }
+    s
+}

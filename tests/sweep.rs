@@ -156,6 +156,11 @@ fn a_sweep_run_whole_equals_its_shards_merged() {
         }
         other => panic!("{other:?}"),
     }
+    // not over one of the shards
+    assert!(matches!(
+        merge(&dirs, &dirs[1]),
+        Err(SweepError::Argument { .. })
+    ));
     let twice = [dirs.clone(), vec![dirs[0].clone()]].concat();
     assert!(matches!(
         merge(&twice, &d.join("m3")),

@@ -49,9 +49,10 @@ pub struct ParameterRow {
     /// d lambda/dp (1/s per unit)
     pub dlambda_dp_re: f64,
     pub dlambda_dp_im: f64,
-    /// the step of the difference (in the parameter's unit) and its kind
+    /// the step of the difference (in the parameter's unit) and its kind: central, forward, backward, or why
+    /// there is none (the derivatives are then NaN)
     pub step: f64,
-    pub difference: &'static str,
+    pub difference: String,
 }
 
 /// `sensitivity.json`.
@@ -179,7 +180,7 @@ pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport
     };
     let lam = pair.lambda;
     let zeta = stability::damping_ratio(lam);
-    let rows: Vec<Result<ParameterRow, StudyError>> = names
+    let rows: Vec<ParameterRow> = names
         .par_iter()
         .map(|&name| {
             let info = PARAMS
@@ -188,26 +189,26 @@ pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport
                 .expect("a known name");
             let value = sc.params.get(name).expect("a known name");
             let h = opts.rel_step * if value != 0.0 { value.abs() } else { 1.0 };
-            let matrix_at = |x: f64| -> Result<Option<DMatrix<f64>>, StudyError> {
+            // the linearisation at the stepped value; Err: why there is none (a value the constraint refuses, an
+            // equilibrium that cannot be found)
+            let matrix_at = |x: f64| -> Result<DMatrix<f64>, String> {
                 let mut s2 = sc.clone();
-                if s2.params.set(name, x).is_err() {
-                    return Ok(None);
-                }
-                let cfg = linear::inputs(&s2, &opts.choice)?;
-                let mut w2: WagonLinear = linear::build(cfg, &opts.choice, None)?;
-                Ok(Some(w2.matrix(speed)?))
+                s2.params.set(name, x).map_err(|e| e.to_string())?;
+                let build = || -> Result<DMatrix<f64>, StudyError> {
+                    let cfg = linear::inputs(&s2, &opts.choice)?;
+                    let mut w2: WagonLinear = linear::build(cfg, &opts.choice, None)?;
+                    Ok(w2.matrix(speed)?)
+                };
+                build().map_err(|e| crate::error_chain(&e))
             };
-            let (da, difference) = match (matrix_at(value + h)?, matrix_at(value - h)?) {
-                (Some(up), Some(down)) => ((up - down) / (2.0 * h), "central"),
-                (Some(up), None) => ((up - &a) / h, "forward"),
-                (None, Some(down)) => ((&a - down) / h, "backward"),
-                (None, None) => {
-                    return Err(StudyError::Argument {
-                        name: "--params",
-                        value: name.to_string(),
-                        expected: format!("a parameter whose value {value} can be stepped by {h}"),
-                    })
-                }
+            let (da, difference) = match (matrix_at(value + h), matrix_at(value - h)) {
+                (Ok(up), Ok(down)) => ((up - down) / (2.0 * h), "central".to_string()),
+                (Ok(up), Err(_)) => ((up - &a) / h, "forward".into()),
+                (Err(_), Ok(down)) => ((&a - down) / h, "backward".into()),
+                (Err(e), Err(_)) => (
+                    DMatrix::from_element(a.nrows(), a.ncols(), f64::NAN),
+                    format!("none: {e}"),
+                ),
             };
             let dl: Complex<f64> = pair.derivative(&da);
             let (derivative, elasticity) = match (critical, dre_dv) {
@@ -220,7 +221,10 @@ pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport
                     (d, value / zeta * d)
                 }
             };
-            Ok(ParameterRow {
+            if difference.starts_with("none") {
+                log::warn!("sensitivity to {name}: {difference}");
+            }
+            ParameterRow {
                 parameter: name.to_string(),
                 unit: info.unit,
                 value,
@@ -230,10 +234,10 @@ pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport
                 dlambda_dp_im: dl.im,
                 step: h,
                 difference,
-            })
+            }
         })
         .collect();
-    let mut parameters = rows.into_iter().collect::<Result<Vec<_>, _>>()?;
+    let mut parameters = rows;
     parameters.sort_by(|a, b| {
         let key = |r: &ParameterRow| {
             if r.elasticity.is_finite() {

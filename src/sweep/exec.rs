@@ -138,18 +138,9 @@ pub struct Outcome {
     pub table: Table,
 }
 
-/// The error and its causes in one line (as the command line prints them).
+/// The error and its causes in one line (as the command line prints them): [`crate::error_chain`].
 pub fn chain(e: &dyn std::error::Error) -> String {
-    let mut s = e.to_string();
-    let mut src = e.source();
-    while let Some(c) = src {
-        let t = c.to_string();
-        if !s.contains(&t) {
-            s += &format!(": {t}");
-        }
-        src = c.source();
-    }
-    s
+    crate::error_chain(e)
 }
 
 /// Runs the shard's cases of `sweep` into `out` (see the module's text). `progress` counts complete cases.
@@ -223,8 +214,8 @@ pub fn run(
         if let Some(j) = opts.jobs {
             b = b.num_threads(j.max(1));
         }
-        b.build().map_err(|e| SweepError::Slurm {
-            message: format!("cannot start the worker threads: {e}"),
+        b.build().map_err(|e| SweepError::Threads {
+            message: e.to_string(),
         })?
     };
     let (ran, failed) = (AtomicUsize::new(0), AtomicUsize::new(0));

@@ -19,6 +19,19 @@ struct Merged<'a> {
 /// whole sweep's, row for row what a sweep run whole writes.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Table, SweepError> {
     let first = dirs.first().ok_or(SweepError::NothingToMerge)?;
+    // the merged table goes beside the shards, not over one of them
+    let same = |a: &Path, b: &Path| match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
+    };
+    if let Some(d) = dirs.iter().find(|d| same(d, out)) {
+        return Err(SweepError::Argument {
+            message: format!(
+                "merge --out {}: it is one of the shard folders; give another folder (the shards keep their own tables)",
+                d.display()
+            ),
+        });
+    }
     let manifest = Manifest::read(first)?;
     let mut manifests = vec![manifest.clone()];
     for d in &dirs[1..] {

@@ -143,6 +143,11 @@ pub enum SweepError {
     },
     #[error("slurm: {message}")]
     Slurm { message: String },
+    /// an argument of the sweep or merge command that cannot be used (`merge --out` onto a shard's folder)
+    #[error("{message}")]
+    Argument { message: String },
+    #[error("cannot start the sweep's worker threads: {message}")]
+    Threads { message: String },
 }
 
 /// The scenario's error or the vehicle parameters' (a grid value is checked by whichever it belongs to).
