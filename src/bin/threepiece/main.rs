@@ -190,29 +190,33 @@ fn eigen(a: &EigenArgs) -> Result<()> {
     Ok(())
 }
 
+/// The speed range of a search (`--v-min`, `--v-max`) and the step and tolerance given on the command line.
+fn check_speed_range(v_min: f64, v_max: f64, step: Option<f64>, tol: Option<f64>) -> Result<()> {
+    anyhow::ensure!(
+        v_min.is_finite()
+            && v_max.is_finite()
+            && v_min >= MIN_SPEED
+            && v_max > v_min
+            && v_max <= 200.0,
+        "--v-min {v_min} --v-max {v_max}: expected {MIN_SPEED} <= v-min < v-max <= 200 m/s"
+    );
+    for (name, v) in [("--v-step", step), ("--tol", tol)] {
+        if let Some(v) = v {
+            anyhow::ensure!(
+                v.is_finite() && v > 0.0 && (v_max - v_min) / v <= 100_000.0,
+                "{name} {v}: expected a positive value (m/s), at most 100000 steps over the range"
+            );
+        }
+    }
+    Ok(())
+}
+
 fn critical_speed(a: &CriticalArgs) -> Result<()> {
     let mut sc = Scenario::load(&a.case)?;
     let st = &mut sc.stability;
     st.v_min = a.v_min.unwrap_or(st.v_min);
     st.v_max = a.v_max.unwrap_or(st.v_max);
-    anyhow::ensure!(
-        st.v_min.is_finite()
-            && st.v_max.is_finite()
-            && st.v_min >= MIN_SPEED
-            && st.v_max > st.v_min
-            && st.v_max <= 200.0,
-        "--v-min {} --v-max {}: expected {MIN_SPEED} <= v-min < v-max <= 200 m/s",
-        st.v_min,
-        st.v_max,
-    );
-    for (name, v) in [("--v-step", a.v_step), ("--tol", a.tol)] {
-        if let Some(v) = v {
-            anyhow::ensure!(
-                v.is_finite() && v > 0.0 && (st.v_max - st.v_min) / v <= 100_000.0,
-                "{name} {v}: expected a positive value (m/s), at most 100000 steps over the range"
-            );
-        }
-    }
+    check_speed_range(st.v_min, st.v_max, a.v_step, a.tol)?;
     let (v_min, v_max) = (st.v_min, st.v_max);
     let choice = a.linear.choice();
     match (a.method, a.curve.curve()?) {
@@ -470,22 +474,7 @@ fn sensitivity(a: &SensitivityArgs) -> Result<()> {
         step: a.v_step.unwrap_or(1.0),
         tol: a.tol.unwrap_or(0.01),
     };
-    anyhow::ensure!(
-        search.v_min.is_finite()
-            && search.v_max.is_finite()
-            && search.v_min >= MIN_SPEED
-            && search.v_max > search.v_min
-            && search.v_max <= 200.0,
-        "--v-min {} --v-max {}: expected {MIN_SPEED} <= v-min < v-max <= 200 m/s",
-        search.v_min,
-        search.v_max
-    );
-    for (name, v) in [("--v-step", search.step), ("--tol", search.tol)] {
-        anyhow::ensure!(
-            v.is_finite() && v > 0.0 && (search.v_max - search.v_min) / v <= 100_000.0,
-            "{name} {v}: expected a positive value (m/s), at most 100000 steps over the range"
-        );
-    }
+    check_speed_range(search.v_min, search.v_max, a.v_step, a.tol)?;
     if let Some(v) = a.speed {
         anyhow::ensure!(
             (MIN_SPEED..=200.0).contains(&v),
