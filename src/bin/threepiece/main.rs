@@ -57,6 +57,10 @@ fn run(cli: Cli) -> Result<()> {
                     eprintln!("threepiece: error: {e:#}");
                     failed.push(*case);
                 }
+                // a signal stops the whole job, not only the case it arrived in
+                if threepiece::interrupt::requested() {
+                    break;
+                }
             }
             anyhow::ensure!(
                 failed.is_empty(),
