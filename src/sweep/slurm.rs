@@ -43,7 +43,9 @@ pub fn scripts(
     let logs = out.join("slurm");
     let array = format!(
         "#!/bin/bash\n\
-         # threepiece sweep {file} as a job array: shard $SLURM_ARRAY_TASK_ID of {shards}\n\
+         # threepiece sweep {file} as a job array: shard $SLURM_ARRAY_TASK_ID of {shards}; then the merge job\n\
+         # {merge_script}, which `threepiece sweep --slurm` submits with --dependency=afterok:<this array's job id>\n\
+         # --kill-on-invalid-dep=yes (by hand: sbatch --parsable this file, then that one with the same options)\n\
          #SBATCH --job-name=threepiece-sweep\n\
          #SBATCH --array=1-{shards}\n\
          #SBATCH --ntasks=1\n\
@@ -52,6 +54,7 @@ pub fn scripts(
          #SBATCH --open-mode=append\n\
          exec {exe} sweep {fileq} --out {out}/shards/\"$SLURM_ARRAY_TASK_ID\" --jobs \"${{SLURM_CPUS_PER_TASK:-{cpus}}}\"\n",
         file = file.display(),
+        merge_script = out.join("merge.sbatch").display(),
         log = logs.join("shard-%a.log").display(),
         exe = quote(exe),
         fileq = quote(&file),
