@@ -341,11 +341,13 @@ fn number(v: &toml::Value) -> Option<f64> {
     }
 }
 
-/// A value's text in messages and text columns: TOML's inline form.
+/// A value's text in messages and text columns: a number as a number, a string as itself, anything else in TOML's
+/// inline form (`[0.4, 0.3]`).
 fn shown(v: &toml::Value) -> String {
-    match number(v) {
-        Some(x) => x.to_string(),
-        None => v.to_string(),
+    match (number(v), v) {
+        (Some(x), _) => x.to_string(),
+        (None, toml::Value::String(s)) => s.clone(),
+        (None, v) => v.to_string(),
     }
 }
 
