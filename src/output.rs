@@ -257,10 +257,23 @@ pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
             std::fs::create_dir_all(d)?;
         }
     }
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
+    let tmp = temp_path(path);
     std::fs::write(&tmp, bytes)?;
     std::fs::rename(&tmp, path)
+}
+
+/// A temporary file beside `path`, unique to this process and call (`<path>.<pid>.<n>.tmp`), so that two writers of
+/// the same file never share one.
+pub fn temp_path(path: &Path) -> PathBuf {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static N: AtomicU64 = AtomicU64::new(0);
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(format!(
+        ".{}.{}.tmp",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    PathBuf::from(tmp)
 }
 
 /// Writes a plot as `<stem>.svg` and `<stem>.png`.
@@ -351,7 +364,7 @@ pub fn write_parquet_columns(
             .build()
             .map_err(err)?,
     );
-    let tmp = path.with_extension("parquet.tmp");
+    let tmp = temp_path(path);
     let file = std::fs::File::create(&tmp).map_err(io)?;
     let mut w =
         SerializedFileWriter::new(file, schema, Arc::new(WriterProperties::builder().build()))

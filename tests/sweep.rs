@@ -212,6 +212,33 @@ fn a_resumed_sweep_runs_only_the_cases_not_complete() {
     .unwrap();
     let ext = run(&more, &out, Shard::ALL, 2);
     assert_eq!((ext.total, ext.reused, ext.ran), (6, 4, 2));
+    // a folder in use by a live process is refused (this test's own process holds it)
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
+    std::fs::write(
+        out.join(".lock"),
+        format!("{} {}", std::process::id(), host.trim()),
+    )
+    .unwrap();
+    let e = exec::run(
+        &more,
+        &out,
+        &RunOptions {
+            shard: Shard::ALL,
+            jobs: Some(1),
+        },
+        None,
+    )
+    .unwrap_err();
+    assert!(matches!(e, SweepError::Locked { .. }), "{e}");
+    // one left by a process that is gone is taken over
+    std::fs::write(
+        out.join(".lock"),
+        format!("{} {}", u32::MAX - 1, host.trim()),
+    )
+    .unwrap();
+    let again = run(&more, &out, Shard::ALL, 1);
+    assert_eq!(again.ran, 0);
+    assert!(!out.join(".lock").exists(), "released");
     // another sweep into the same folder is refused
     let other = Sweep::load(&write(
         &d,
@@ -373,6 +400,11 @@ fn bad_sweep_files_are_refused_naming_the_key() {
         ("bad element state", format!("{head}[settings]\nbearings = \"loose\"\n[grid]\n{one}"), &["settings.bearings", "stuck"]),
         ("combination refused", format!("{head}[grid]\n{one}\"stability.v_min_m_s\" = [20.0, 30.0]\n\"stability.v_max_m_s\" = [25.0]\n"), &["case", "stability.v_min_m_s = 30", "stability.v_max_m_s"]),
         ("no TOML", "base = \n".into(), &["not valid TOML"]),
+        ("settings for a run", "base = \"4.2\"\nanalysis = \"run\"\n[settings]\ntol_m_s = 0.1\n[grid]\nspeed_m_s = [20.0]\n".into(), &["settings", "linear analysis"]),
+        ("a tolerance the bisection cannot reach", format!("{head}[settings]\ntol_m_s = 1e-15\n[grid]\n{one}"), &["settings.tol_m_s", "1e-9"]),
+        ("a speed range too wide", format!("{head}[grid]\n{one}\"stability.v_max_m_s\" = [1e12]\n"), &["stability.v_max_m_s", "200"]),
+        ("the linear analysis' step in [stability]", format!("{head}[grid]\n{one}\"stability.v_step_m_s\" = [1.0]\n"), &["stability.v_step_m_s", "[settings]"]),
+        ("too many cases", format!("{head}[grid]\n{one}\"speed_m_s\" = [{}]\n\"friction.wheel_rail\" = [{}]\n", (1..=400).map(|k| format!("{k}.0")).collect::<Vec<_>>().join(", "), (1..=300).map(|k| format!("{}", k as f64 / 1000.0)).collect::<Vec<_>>().join(", ")), &["grid", "300 x 400", "100000"]),
     ];
     for (what, text, needles) in cases {
         let file = write(&d, "bad.toml", text);
@@ -495,11 +527,9 @@ fn the_parquet_table_holds_the_csv_values() {
     use parquet::record::Field;
     use threepiece::sweep::table::Column;
     let d = tmp("parquet");
-    // a failed case too (its figures are null): a speed range the linear study refuses at run time
-    let text = LINEAR.replace("[0.8e6, 1.4e6]", "[0.8e6]").replace(
-        "\"stability.v_min_m_s\" = [30.0]",
-        "\"stability.v_min_m_s\" = [30.0, 0.01]",
-    );
+    // a failed case too (its figures are null): no vertical nest stiffness, which the parameter file allows but the
+    // static equilibrium cannot be found with
+    let text = LINEAR.replace("[0.8e6, 1.4e6]", "[0.8e6]") + "\"params.nest.kz\" = [0.0, 2.0e6]\n";
     let sweep = Sweep::load(&write(&d, "s.toml", &text)).unwrap();
     let o = run(&sweep, &d.join("out"), Shard::ALL, 2);
     // the failed cases are recorded with their error, the others computed
@@ -546,4 +576,73 @@ fn the_parquet_table_holds_the_csv_values() {
             String::from_utf8_lossy(&o.stderr)
         );
     }
+}
+
+/// A case whose inputs changed since it ran (a vehicle file the base names, edited) runs again; the others are
+/// reused.
+#[test]
+fn an_edited_input_file_reruns_its_cases() {
+    let d = tmp("inputs");
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("params/empty.toml"),
+        d.join("wagon.toml"),
+    )
+    .unwrap();
+    let base =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("params/empty.toml"))
+            .unwrap();
+    write(&d, "base.toml", "case = \"b\"\nvehicle = \"wagon.toml\"\nspeed_m_s = 20.0\ndistance_m = 100.0\n[friction]\nadapter = [[0.4, 0.3]]\n[stability]\nv_min_m_s = 30.0\nv_max_m_s = 50.0\n");
+    let file = write(
+        &d,
+        "s.toml",
+        "base = \"base.toml\"\nanalysis = \"critical-speed\"\n[settings]\nbearings = \"sliding\"\nv_step_m_s = 2.0\n[grid]\n\"vehicle\" = [\"wagon.toml\", \"empty\"]\n",
+    );
+    let out = d.join("out");
+    let first = run(&Sweep::load(&file).unwrap(), &out, Shard::ALL, 2);
+    assert_eq!(first.ran, 2);
+    // a heavier car body in the file: the case that reads it runs again, the built-in one does not
+    std::fs::write(
+        d.join("wagon.toml"),
+        base.replace("mass = 8100.0", "mass = 9100.0"),
+    )
+    .unwrap();
+    let again = run(&Sweep::load(&file).unwrap(), &out, Shard::ALL, 2);
+    assert_eq!((again.reused, again.ran), (1, 1));
+    assert_ne!(again.table, first.table);
+}
+
+/// Merge takes a case only from the folder whose shard owns it: a folder run earlier as another shard count keeps a
+/// stale record of a case that is now another shard's, which is not a duplicate.
+#[test]
+fn merge_ignores_records_outside_a_folders_shard() {
+    let d = tmp("reshard");
+    let sweep = Sweep::load(&write(&d, "s.toml", LINEAR)).unwrap();
+    // shard 1 of 2 holds cases 0 and 2; then the folders are run as 3 shards (case 2 is shard 3/3's)
+    run(&sweep, &d.join("1"), Shard { index: 1, count: 2 }, 1);
+    let dirs: Vec<PathBuf> = (1..=3).map(|i| d.join(i.to_string())).collect();
+    for (i, dir) in dirs.iter().enumerate() {
+        run(
+            &sweep,
+            dir,
+            Shard {
+                index: i + 1,
+                count: 3,
+            },
+            1,
+        );
+    }
+    let merged = merge(&dirs, &d.join("merged")).unwrap();
+    let whole = run(&sweep, &d.join("whole"), Shard::ALL, 2);
+    assert_eq!(merged, whole.table);
+    // a damaged manifest is refused, not a panic
+    let m = d.join("2/sweep.json");
+    let text =
+        std::fs::read_to_string(&m)
+            .unwrap()
+            .replacen("\"numeric\": [", "\"numeric\": [true, ", 1);
+    std::fs::write(&m, text).unwrap();
+    assert!(matches!(
+        merge(&dirs, &d.join("m2")),
+        Err(SweepError::Record { .. })
+    ));
 }

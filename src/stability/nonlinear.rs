@@ -185,6 +185,10 @@ pub fn nonlinear_critical_speed(
                 let pts: Vec<f64> = (1..=workers)
                     .map(|i| l + (hi - l) * i as f64 / (workers + 1) as f64)
                     .collect();
+                // a tolerance below the floats' spacing: the bracket cannot shrink further
+                if pts.iter().any(|&v| v <= l || v >= hi) {
+                    break;
+                }
                 if let Some(p) = progress {
                     p.inc_length(pts.len() as u64);
                 }

@@ -58,6 +58,10 @@ pub fn critical_speed_reusing<E>(
             let mut hi = v;
             while hi - lo > tol {
                 let mid = 0.5 * (lo + hi);
+                // a tolerance below the floats' spacing: the bracket cannot shrink further
+                if mid <= lo || mid >= hi {
+                    break;
+                }
                 if eval(mid, &mut out)? > 0.0 {
                     hi = mid;
                 } else {

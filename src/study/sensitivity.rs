@@ -131,6 +131,23 @@ pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport
         None => {
             let s = &opts.search;
             let study = stability::linear_study(&mut w, s.v_min, s.v_max, s.step, s.tol)?;
+            // unstable already at the lowest speed searched: that speed is the range's end, not a crossing
+            if study
+                .critical
+                .max_real_part
+                .first()
+                .is_some_and(|&g| g > 0.0)
+            {
+                return Err(StudyError::Argument {
+                    name: "--v-min",
+                    value: format!("{} m/s", s.v_min),
+                    expected: format!(
+                        "a lowest speed at which case {} is stable (it is unstable there already: the critical \
+                         speed is lower)",
+                        sc.case
+                    ),
+                });
+            }
             match study.critical.critical_speed_m_s {
                 Some(vc) => (vc, Some(vc)),
                 None => {
@@ -174,7 +191,16 @@ pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport
         Some(vc) => {
             let h = opts.rel_step.max(1e-4) * vc;
             let da = (w.matrix(vc + h)? - w.matrix(vc - h)?) / (2.0 * h);
-            Some(pair.derivative(&da).re)
+            let g = pair.derivative(&da).re;
+            // the mode must lose damping with speed at V_c (a crossing from stable to unstable)
+            if g.is_nan() || g <= 0.0 {
+                return Err(StudyError::Argument {
+                    name: "mode",
+                    value: format!("Re(d lambda/dV) = {g:e} 1/s per m/s at {vc} m/s"),
+                    expected: "a mode whose damping falls with speed at the critical speed".into(),
+                });
+            }
+            Some(g)
         }
         None => None,
     };

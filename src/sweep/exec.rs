@@ -53,10 +53,28 @@ impl Manifest {
             path: path.clone(),
             source,
         })?;
-        serde_json::from_str(&text).map_err(|e| SweepError::Record {
-            path,
+        let m: Manifest = serde_json::from_str(&text).map_err(|e| SweepError::Record {
+            path: path.clone(),
             message: e.to_string(),
-        })
+        })?;
+        // what the table and the plot index by
+        let n = m.keys.len();
+        let mut ids = std::collections::HashSet::new();
+        let consistent = m.numeric.len() == n
+            && m.shard.index >= 1
+            && m.shard.index <= m.shard.count
+            && m.cases.iter().enumerate().all(|(k, c)| {
+                c.index == k && c.values.len() == n && ids.insert(c.case_id.as_str())
+            });
+        if !consistent {
+            return Err(SweepError::Record {
+                path,
+                message: "the keys, the cases' values and their indices do not agree (an edited or damaged \
+                          manifest)"
+                    .into(),
+            });
+        }
+        Ok(m)
     }
 
     fn write(&self, dir: &Path) -> Result<(), SweepError> {
@@ -117,6 +135,64 @@ pub fn read_record(
     Ok(Some(r))
 }
 
+/// An exclusive hold on an output folder (`DIR/.lock`, holding the process id and host), released when dropped: two
+/// sweeps (or a sweep and a merge) writing into one folder would delete each other's cases and tables.
+pub(crate) struct DirLock(PathBuf);
+
+impl DirLock {
+    pub(crate) fn acquire(dir: &Path) -> Result<DirLock, SweepError> {
+        use std::io::Write;
+        let path = dir.join(".lock");
+        let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+            .map(|h| h.trim().to_string())
+            .unwrap_or_else(|_| "unknown".into());
+        let me = format!("{} {host}", std::process::id());
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    f.write_all(me.as_bytes())
+                        .map_err(|source| SweepError::Write {
+                            path: path.clone(),
+                            source,
+                        })?;
+                    return Ok(DirLock(path));
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                    let mut it = holder.split_whitespace();
+                    let (pid, h) = (it.next().and_then(|p| p.parse::<u32>().ok()), it.next());
+                    // a process of this host that is gone left it: take it over
+                    let gone = h == Some(host.as_str())
+                        && pid.is_some_and(|p| !Path::new(&format!("/proc/{p}")).exists());
+                    if gone {
+                        let _ = std::fs::remove_file(&path);
+                        continue;
+                    }
+                    return Err(SweepError::Locked {
+                        dir: dir.to_path_buf(),
+                        holder: holder.trim().to_string(),
+                    });
+                }
+                Err(source) => return Err(SweepError::Write { path, source }),
+            }
+        }
+        Err(SweepError::Locked {
+            dir: dir.to_path_buf(),
+            holder: "(taken again at once)".into(),
+        })
+    }
+}
+
+impl Drop for DirLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
 /// How a sweep's shard is run.
 #[derive(Debug, Clone, Copy)]
 pub struct RunOptions {
@@ -159,6 +235,7 @@ pub fn run(
         })
     };
     mk(&out.join("cases"))?;
+    let _lock = DirLock::acquire(out)?;
     if out.join("sweep.json").exists() {
         let old = Manifest::read(out)?;
         if old.fingerprint != sweep.fingerprint {
@@ -189,11 +266,22 @@ pub fn run(
         .filter(|c| opts.shard.contains(c))
         .collect();
     let mut pending = Vec::new();
+    let mut inputs = std::collections::HashMap::new();
     for c in &share {
+        let h = sweep.inputs_hash(c)?;
         match read_record(out, c, &sweep.fingerprint)? {
-            Some(r) if r.status.complete() => {}
+            Some(r) if r.status.complete() && r.inputs == h => {}
+            Some(r) if r.status.complete() => {
+                log::info!(
+                    "sweep case {} ({}): its inputs changed since it ran (a file it names was edited): run again",
+                    c.case_id,
+                    sweep.describe(c)
+                );
+                pending.push(*c);
+            }
             _ => pending.push(*c),
         }
+        inputs.insert(c.case_id.as_str(), h);
     }
     let reused = share.len() - pending.len();
     if let Some(pb) = progress {
@@ -228,10 +316,14 @@ pub fn run(
             let dir = case_dir(out, case);
             // a case that was interrupted starts again from nothing
             let _ = std::fs::remove_dir_all(&dir);
-            let record = match mk(&dir) {
+            let mut record = match mk(&dir) {
                 Ok(()) => run_case(sweep, case, &dir),
                 Err(e) => failed_record(sweep, case, &e, 0.0),
             };
+            record.inputs = inputs
+                .get(case.case_id.as_str())
+                .cloned()
+                .unwrap_or_default();
             if record.status == Status::Failed {
                 failed.fetch_add(1, Ordering::Relaxed);
                 log::warn!(
@@ -286,6 +378,7 @@ fn failed_record(sweep: &Sweep, case: &Case, e: &dyn std::error::Error, wall: f6
     CaseRecord {
         case_id: case.case_id.clone(),
         fingerprint: sweep.fingerprint.clone(),
+        inputs: String::new(),
         status: Status::Failed,
         error: Some(chain(e)),
         figures: Default::default(),
@@ -302,6 +395,7 @@ fn run_case(sweep: &Sweep, case: &Case, dir: &Path) -> CaseRecord {
         return CaseRecord {
             case_id: case.case_id.clone(),
             fingerprint: sweep.fingerprint.clone(),
+            inputs: String::new(),
             status: Status::Interrupted,
             error: Some(format!(
                 "interrupted{}",
@@ -317,6 +411,7 @@ fn run_case(sweep: &Sweep, case: &Case, dir: &Path) -> CaseRecord {
         Ok(figures) => CaseRecord {
             case_id: case.case_id.clone(),
             fingerprint: sweep.fingerprint.clone(),
+            inputs: String::new(),
             status: Status::Ok,
             error: None,
             figures,

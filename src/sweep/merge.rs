@@ -63,7 +63,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Table, SweepError> {
     for case in &manifest.cases {
         let mut found: Vec<(&PathBuf, CaseRecord)> = Vec::new();
         let mut incomplete = Vec::new();
-        for d in dirs {
+        // only the folders whose shard owns the case: a folder run earlier as another shard count may hold a
+        // stale record of a case that is now another shard's
+        for (d, m) in dirs.iter().zip(&manifests) {
+            if !m.shard.contains(case) {
+                continue;
+            }
             match read_record(d, case, &manifest.fingerprint)? {
                 Some(r) if r.status.complete() => found.push((d, r)),
                 Some(r) => incomplete.push(format!("{} in {}", r.status.name(), d.display())),
@@ -118,6 +123,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Table, SweepError> {
             }
         }
     }
+    std::fs::create_dir_all(out).map_err(|source| SweepError::Write {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    let _lock = super::exec::DirLock::acquire(out)?;
     let rows: Vec<(&Case, Option<&CaseRecord>)> =
         records.iter().map(|(c, r)| (*c, Some(r))).collect();
     let table = Table::new(manifest.analysis, &manifest.keys, &manifest.numeric, &rows);

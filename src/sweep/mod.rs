@@ -126,6 +126,9 @@ pub enum SweepError {
         complete: usize,
         total: usize,
     },
+    /// another sweep or merge is writing into the folder
+    #[error("{}: in use by process {holder}; if that process is gone, remove {}", dir.display(), dir.join(".lock").display())]
+    Locked { dir: PathBuf, holder: String },
     #[error("merge: no folders given")]
     NothingToMerge,
     #[error("merge: case {case_id} ({values}) is missing: not complete in any of {dirs}{detail}")]
@@ -300,6 +303,9 @@ pub struct Sweep {
     pub fingerprint: String,
     pub cases: Vec<Case>,
 }
+
+/// The most cases a sweep may have (each is built and checked when the file is read).
+pub const MAX_CASES: usize = 100_000;
 
 /// FNV-1a (64 bit): a short stable identifier (not a security hash).
 pub(crate) fn fnv64(bytes: &[u8]) -> u64 {
@@ -483,6 +489,17 @@ impl Sweep {
                     (t, path, d)
                 }
             };
+        if raw.settings.is_some() && raw.analysis != Analysis::CriticalSpeed {
+            return Err(SweepError::Field {
+                file: file.to_path_buf(),
+                field: "settings".into(),
+                message: format!(
+                    "is for the linear analysis (critical-speed) only; {} does not use it (its search is the \
+                     scenario's [stability], e.g. grid key stability.v_step_m_s)",
+                    raw.analysis.name()
+                ),
+            });
+        }
         let settings = raw.settings.unwrap_or_default();
         for (field, v) in [
             ("settings.v_step_m_s", settings.v_step_m_s),
@@ -533,6 +550,26 @@ impl Sweep {
             };
             keys.push(k.clone());
             values.push(list);
+        }
+        // the number of cases, bounded before anything is enumerated
+        let total = values
+            .iter()
+            .try_fold(1usize, |n, l| n.checked_mul(l.len()))
+            .filter(|&n| n <= MAX_CASES);
+        if total.is_none() {
+            return Err(SweepError::Field {
+                file: file.to_path_buf(),
+                field: "grid".into(),
+                message: format!(
+                    "{} lists of {} values make more than {MAX_CASES} cases: split the sweep",
+                    values.len(),
+                    values
+                        .iter()
+                        .map(|l| l.len().to_string())
+                        .collect::<Vec<_>>()
+                        .join(" x ")
+                ),
+            });
         }
         let numeric = values
             .iter()
@@ -600,6 +637,7 @@ impl Sweep {
         for c in &sweep.cases {
             let sc = sweep.scenario(c)?;
             sweep.check_variants(c, &sc)?;
+            sweep.check_search(c, &sc)?;
         }
         Ok(sweep)
     }
@@ -611,6 +649,15 @@ impl Sweep {
             key: key.to_string(),
             expected,
         };
+        if self.analysis == Analysis::CriticalSpeed
+            && matches!(key, "stability.v_step_m_s" | "stability.tolerance_m_s")
+        {
+            return Err(err(
+                "the linear analysis takes its grid step and tolerance from [settings] (v_step_m_s, tol_m_s), \
+                 not from the scenario's [stability]"
+                    .into(),
+            ));
+        }
         if let Some(name) = key.strip_prefix("params.") {
             let infos = &threepiece_generated::wagon::PARAMS;
             if !infos.iter().any(|i| i.name == name) {
@@ -701,6 +748,30 @@ impl Sweep {
             .collect()
     }
 
+    /// A hash of what a case computes from, beyond the sweep's fingerprint: the scenario as read, with the contents
+    /// of the files it names (vehicle and friction parameters, a measured irregularity). A record made from other
+    /// inputs (a parameter file edited since) is run again. Paths are left out, so a moved folder is the same case.
+    pub fn inputs_hash(&self, case: &Case) -> Result<String, SweepError> {
+        let sc = self.scenario(case)?;
+        let text = format!(
+            "{:?}|{:?}|{:?}|{}|{}|{}|{}|{:?}|{:?}|{}|{:?}|{:?}|{:?}",
+            sc.params.values,
+            sc.friction,
+            sc.adapter_pairs,
+            sc.wheel_rail_mu,
+            sc.speed,
+            sc.distance,
+            sc.output_interval,
+            sc.track,
+            sc.irregularities,
+            sc.rtol,
+            sc.speeds,
+            sc.stability,
+            sc.contact,
+        );
+        Ok(format!("{:016x}", fnv64(text.as_bytes())))
+    }
+
     /// The scenario of a case: the base with the case's values.
     pub fn scenario(&self, case: &Case) -> Result<Scenario, SweepError> {
         self.scenario_with(&self.case_values(case))
@@ -781,6 +852,51 @@ impl Sweep {
             sc.params.set(name, x).map_err(ScenarioOrParam::from)?;
         }
         Ok(sc)
+    }
+
+    /// The speed search of a critical-speed case: the range (from `MIN_SPEED` to 200 m/s) and a step and tolerance
+    /// that give at most 100000 grid points and a bisection that ends (at least 1e-9 m/s), as the command line's.
+    fn check_search(&self, case: &Case, sc: &Scenario) -> Result<(), SweepError> {
+        let st = &sc.stability;
+        let (step, tol, names) = match self.analysis {
+            Analysis::Run => return Ok(()),
+            Analysis::CriticalSpeed => (
+                self.settings.v_step_m_s,
+                self.settings.tol_m_s,
+                ("settings.v_step_m_s", "settings.tol_m_s"),
+            ),
+            Analysis::CriticalSpeedNonlinear => (
+                st.v_step,
+                st.tolerance,
+                ("stability.v_step_m_s", "stability.tolerance_m_s"),
+            ),
+        };
+        let min = crate::stability::MIN_SPEED;
+        let range_ok = st.v_min >= min && st.v_max <= 200.0 && st.v_max > st.v_min;
+        let span = st.v_max - st.v_min;
+        let problem = if !range_ok {
+            Some(format!(
+                "stability.v_min_m_s {} / v_max_m_s {}: expected {min} <= v_min < v_max <= 200 m/s",
+                st.v_min, st.v_max
+            ))
+        } else if span / step > 100_000.0 {
+            Some(format!(
+                "{} {step}: more than 100000 speeds over the range",
+                names.0
+            ))
+        } else if tol < 1e-9 || span / tol > 1e9 {
+            Some(format!("{} {tol}: expected at least 1e-9 m/s", names.1))
+        } else {
+            None
+        };
+        match problem {
+            None => Ok(()),
+            Some(expected) => Err(SweepError::Key {
+                file: self.file.clone(),
+                key: format!("case {} ({})", case.case_id, self.describe(case)),
+                expected,
+            }),
+        }
     }
 
     /// A sweep case is one variant: one adapter friction pair (and for a run, one speed).

@@ -123,6 +123,30 @@ pub fn submit(
     let exe = std::env::current_exe().map_err(|e| SweepError::Slurm {
         message: format!("cannot find this program's path: {e}"),
     })?;
+    // sbatch reads #SBATCH lines split on whitespace and expands % in file names: refuse such paths
+    for p in [exe.as_path(), sweep.file.as_path(), out] {
+        let t = absolute(p)?.display().to_string();
+        if t.chars()
+            .any(|c| c.is_whitespace() || c.is_control() || c == '%')
+        {
+            return Err(SweepError::Slurm {
+                message: format!(
+                    "`{t}`: a path with a space, a control character or % cannot go into a batch script's \
+                     #SBATCH lines; use another folder"
+                ),
+            });
+        }
+    }
+    if out.join("sweep.json").exists() {
+        let m = super::exec::Manifest::read(out)?;
+        if m.fingerprint != sweep.fingerprint {
+            return Err(SweepError::OtherSweep {
+                dir: out.to_path_buf(),
+                found: m.fingerprint,
+                expected: sweep.fingerprint.clone(),
+            });
+        }
+    }
     let (array, merge) = scripts(sweep, &exe, out, shards, cpus)?;
     for d in [out.to_path_buf(), out.join("slurm"), out.join("shards")] {
         std::fs::create_dir_all(&d).map_err(|source| SweepError::Write {
@@ -140,6 +164,16 @@ pub fn submit(
     };
     let array_script = write("sweep.sbatch", &array)?;
     let merge_script = write("merge.sbatch", &merge)?;
+    // an earlier merge's table must not pass for this one's
+    for f in [
+        "results.csv",
+        "results.parquet",
+        "results.svg",
+        "results.png",
+        "sweep.json",
+    ] {
+        let _ = std::fs::remove_file(out.join(f));
+    }
     // --parsable prints "jobid" or "jobid;cluster"
     let array_job = sbatch(&["--parsable"], &array_script)?
         .split(';')
@@ -154,7 +188,13 @@ pub fn submit(
     let merge_job = sbatch(
         &["--parsable", dep.as_str(), "--kill-on-invalid-dep=yes"],
         &merge_script,
-    )?
+    )
+    .map_err(|e| SweepError::Slurm {
+        message: format!(
+            "{}; the job array {array_job} was submitted already (scancel {array_job} stops it)",
+            super::exec::chain(&e)
+        ),
+    })?
     .split(';')
     .next()
     .unwrap_or_default()
@@ -175,6 +215,7 @@ pub fn submit(
 /// for a job cancelled because its dependency failed, and it polls at growing intervals, up to 32 s.)
 fn wait_for(job: &str, out: &Path) -> Result<(), SweepError> {
     let logs = out.join("slurm");
+    let mut failures = 0;
     loop {
         if crate::interrupt::requested() {
             return Err(SweepError::Slurm {
@@ -187,10 +228,27 @@ fn wait_for(job: &str, out: &Path) -> Result<(), SweepError> {
             .args(["-h", "-j", job, "-o", "%T"])
             .output();
         match q {
-            Ok(o)
-                if o.status.success() && !String::from_utf8_lossy(&o.stdout).trim().is_empty() => {}
-            // gone from the queue (or squeue refuses a finished job's id)
-            Ok(_) => break,
+            Ok(o) if o.status.success() => {
+                failures = 0;
+                if String::from_utf8_lossy(&o.stdout).trim().is_empty() {
+                    // gone from the queue
+                    break;
+                }
+            }
+            // squeue refuses the id of a job the controller has forgotten
+            Ok(o) if String::from_utf8_lossy(&o.stderr).contains("Invalid job id") => break,
+            // the controller did not answer: try again, for a minute at most
+            Ok(o) => {
+                failures += 1;
+                if failures > 60 {
+                    return Err(SweepError::Slurm {
+                        message: format!(
+                            "squeue -j {job} failed 60 times in a row: {}",
+                            String::from_utf8_lossy(&o.stderr).trim()
+                        ),
+                    });
+                }
+            }
             Err(e) => {
                 return Err(SweepError::Slurm {
                     message: format!("cannot run squeue ({e})"),

@@ -41,6 +41,9 @@ impl Status {
 pub struct CaseRecord {
     pub case_id: String,
     pub fingerprint: String,
+    /// [`super::Sweep::inputs_hash`] of the case when it ran
+    #[serde(default)]
+    pub inputs: String,
     pub status: Status,
     pub error: Option<String>,
     /// the analysis' figures by column name (see [`figure_columns`]); null where there is none (no critical speed
