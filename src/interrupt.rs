@@ -33,21 +33,10 @@ pub fn install() -> std::io::Result<()> {
     Ok(())
 }
 
-/// Whether an interruption was asked for (a signal arrived, or [`request`] was called).
+/// Whether an interruption was asked for (a signal arrived).
 #[inline]
 pub fn requested() -> bool {
     REQUESTED.load(Ordering::Relaxed)
-}
-
-/// Asks the running computations to stop, as a signal would (tests; an embedding program's own stop).
-pub fn request() {
-    REQUESTED.store(true, Ordering::SeqCst);
-}
-
-/// Clears the request (tests; a program that goes on after handling an interruption).
-pub fn clear() {
-    REQUESTED.store(false, Ordering::SeqCst);
-    SIGNAL.store(0, Ordering::SeqCst);
 }
 
 /// The name of the signal that asked for the interruption, if a signal did.

@@ -351,25 +351,47 @@ flange_back_mm = 992.0
 rail = "uic60"
 "#;
 
-impl Scenario {
-    /// A built-in case by name, or a scenario file.
-    pub fn load(name_or_file: &str) -> Result<Scenario, ScenarioError> {
-        if let Some((_, _, text)) = BUILTIN.iter().find(|(n, _, _)| *n == name_or_file) {
-            return Self::from_toml_str(
-                text,
-                Path::new(&format!("builtin:{name_or_file}")),
-                Path::new("."),
-            );
+/// The text of a built-in case or a scenario file, with the name that messages give it (`builtin:4.1` or the path)
+/// and the folder its relative file names start from.
+#[derive(Debug, Clone)]
+pub struct Source {
+    pub text: String,
+    pub file: PathBuf,
+    pub base: PathBuf,
+}
+
+impl Source {
+    /// A built-in case by name, else the file `dir/name_or_file`.
+    pub fn find(name_or_file: &str, dir: &Path) -> Result<Source, ScenarioError> {
+        if let Some((n, _, text)) = BUILTIN.iter().find(|(n, _, _)| *n == name_or_file) {
+            return Ok(Source {
+                text: text.to_string(),
+                file: PathBuf::from(format!("builtin:{n}")),
+                base: PathBuf::from("."),
+            });
         }
-        let path = Path::new(name_or_file);
+        let path = dir.join(name_or_file);
         if !path.exists() {
             return Err(ScenarioError::UnknownCase {
-                name: name_or_file.to_string(),
+                name: path.display().to_string(),
                 known: BUILTIN.iter().map(|b| b.0).collect::<Vec<_>>().join(", "),
             });
         }
-        let text = crate::params::read_file(path)?;
-        Self::from_toml_str(&text, path, path.parent().unwrap_or(Path::new(".")))
+        let text = crate::params::read_file(&path)?;
+        let base = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        Ok(Source {
+            text,
+            file: path,
+            base,
+        })
+    }
+}
+
+impl Scenario {
+    /// A built-in case by name, or a scenario file.
+    pub fn load(name_or_file: &str) -> Result<Scenario, ScenarioError> {
+        let src = Source::find(name_or_file, Path::new(""))?;
+        Self::from_toml_str(&src.text, &src.file, &src.base)
     }
 
     pub fn from_toml_str(text: &str, file: &Path, base: &Path) -> Result<Scenario, ScenarioError> {

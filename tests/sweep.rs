@@ -412,7 +412,7 @@ fn bad_sweep_files_are_refused_naming_the_key() {
             Err(e) => e,
             Ok(_) => panic!("{what}: accepted"),
         };
-        let msg = threepiece::sweep::exec::chain(&e);
+        let msg = threepiece::error_chain(&e);
         assert!(msg.contains(&file.display().to_string()), "{what}: {msg}");
         for n in *needles {
             assert!(msg.contains(n), "{what}: `{n}` not in: {msg}");

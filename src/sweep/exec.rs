@@ -49,14 +49,7 @@ impl Manifest {
 
     pub fn read(dir: &Path) -> Result<Manifest, SweepError> {
         let path = dir.join("sweep.json");
-        let text = std::fs::read_to_string(&path).map_err(|source| SweepError::ReadOutput {
-            path: path.clone(),
-            source,
-        })?;
-        let m: Manifest = serde_json::from_str(&text).map_err(|e| SweepError::Record {
-            path: path.clone(),
-            message: e.to_string(),
-        })?;
+        let m: Manifest = read_json(&path)?;
         // what the table and the plot index by
         let n = m.keys.len();
         let mut ids = std::collections::HashSet::new();
@@ -95,6 +88,29 @@ impl Manifest {
     }
 }
 
+/// A JSON file of the sweep's (manifest, record).
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, SweepError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SweepError::ReadOutput {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|e| SweepError::Record {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
+/// As [`read_json`], None for a file that is not there.
+fn read_json_if_exists<T: serde::de::DeserializeOwned>(
+    path: &Path,
+) -> Result<Option<T>, SweepError> {
+    if path.exists() {
+        read_json(path).map(Some)
+    } else {
+        Ok(None)
+    }
+}
+
 pub(crate) fn write_json(path: &Path, v: &impl Serialize) -> Result<(), SweepError> {
     crate::output::write_atomic(path, &serde_json::to_string_pretty(v)?).map_err(|source| {
         SweepError::Write {
@@ -116,15 +132,9 @@ pub fn read_record(
     fingerprint: &str,
 ) -> Result<Option<CaseRecord>, SweepError> {
     let path = case_dir(dir, case).join("case.json");
-    let text = match std::fs::read_to_string(&path) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(source) => return Err(SweepError::ReadOutput { path, source }),
+    let Some(r) = read_json_if_exists::<CaseRecord>(&path)? else {
+        return Ok(None);
     };
-    let r: CaseRecord = serde_json::from_str(&text).map_err(|e| SweepError::Record {
-        path: path.clone(),
-        message: e.to_string(),
-    })?;
     if r.fingerprint != fingerprint || r.case_id != case.case_id {
         return Err(SweepError::OtherSweep {
             dir: path,
@@ -214,11 +224,6 @@ pub struct Outcome {
     pub table: Table,
 }
 
-/// The error and its causes in one line (as the command line prints them): [`crate::error_chain`].
-pub fn chain(e: &dyn std::error::Error) -> String {
-    crate::error_chain(e)
-}
-
 /// Runs the shard's cases of `sweep` into `out` (see the module's text). `progress` counts complete cases.
 pub fn run(
     sweep: &Sweep,
@@ -266,9 +271,8 @@ pub fn run(
         .filter(|c| opts.shard.contains(c))
         .collect();
     let mut pending = Vec::new();
-    let mut inputs = std::collections::HashMap::new();
     for c in &share {
-        let h = sweep.inputs_hash(c)?;
+        let h = sweep.inputs_hash(c);
         match read_record(out, c, &sweep.fingerprint)? {
             Some(r) if r.status.complete() && r.inputs == h => {}
             Some(r) if r.status.complete() => {
@@ -281,7 +285,6 @@ pub fn run(
             }
             _ => pending.push(*c),
         }
-        inputs.insert(c.case_id.as_str(), h);
     }
     let reused = share.len() - pending.len();
     if let Some(pb) = progress {
@@ -320,10 +323,7 @@ pub fn run(
                 Ok(()) => run_case(sweep, case, &dir),
                 Err(e) => failed_record(sweep, case, &e, 0.0),
             };
-            record.inputs = inputs
-                .get(case.case_id.as_str())
-                .cloned()
-                .unwrap_or_default();
+            record.inputs = sweep.inputs_hash(case).to_string();
             if record.status == Status::Failed {
                 failed.fetch_add(1, Ordering::Relaxed);
                 log::warn!(
@@ -355,7 +355,11 @@ pub fn run(
     let table = manifest.table(out)?;
     table.write(out)?;
     if let Err(e) = plot(&manifest, &table, out) {
-        log::warn!("sweep {}: no plot: {}", out.display(), chain(&e));
+        log::warn!(
+            "sweep {}: no plot: {}",
+            out.display(),
+            crate::error_chain(&e)
+        );
     }
     let complete = reused + ran.load(Ordering::Relaxed);
     if crate::interrupt::requested() {
@@ -380,7 +384,7 @@ fn failed_record(sweep: &Sweep, case: &Case, e: &dyn std::error::Error, wall: f6
         fingerprint: sweep.fingerprint.clone(),
         inputs: String::new(),
         status: Status::Failed,
-        error: Some(chain(e)),
+        error: Some(crate::error_chain(e)),
         figures: Default::default(),
         wall_time_s: wall,
     }

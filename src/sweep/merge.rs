@@ -140,7 +140,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Table, SweepError> {
         log::warn!(
             "merge {}: no plot: {}",
             out.display(),
-            super::exec::chain(&e)
+            crate::error_chain(&e)
         );
     }
     let whole = Manifest {

@@ -302,6 +302,8 @@ pub struct Sweep {
     /// extended with more values reuses the cases already run)
     pub fingerprint: String,
     pub cases: Vec<Case>,
+    /// per case (by index), [`inputs_hash`] of its scenario as read
+    inputs: Vec<String>,
 }
 
 /// The most cases a sweep may have (each is built and checked when the file is read).
@@ -457,38 +459,15 @@ impl Sweep {
             },
         })?;
         let dir = file.parent().unwrap_or(Path::new("."));
-        let (base_text, base_file, base_dir) =
-            match crate::scenario::BUILTIN.iter().find(|b| b.0 == raw.base) {
-                Some((n, _, t)) => (
-                    t.to_string(),
-                    PathBuf::from(format!("builtin:{n}")),
-                    PathBuf::from("."),
-                ),
-                None => {
-                    let path = dir.join(&raw.base);
-                    if !path.exists() {
-                        return Err(SweepError::Base {
-                            file: file.to_path_buf(),
-                            base: raw.base.clone(),
-                            source: Box::new(ScenarioError::UnknownCase {
-                                name: path.display().to_string(),
-                                known: crate::scenario::BUILTIN
-                                    .iter()
-                                    .map(|b| b.0)
-                                    .collect::<Vec<_>>()
-                                    .join(", "),
-                            }),
-                        });
-                    }
-                    let t = crate::params::read_file(&path).map_err(|e| SweepError::Base {
-                        file: file.to_path_buf(),
-                        base: raw.base.clone(),
-                        source: Box::new(e.into()),
-                    })?;
-                    let d = path.parent().unwrap_or(Path::new(".")).to_path_buf();
-                    (t, path, d)
-                }
-            };
+        let crate::scenario::Source {
+            text: base_text,
+            file: base_file,
+            base: base_dir,
+        } = crate::scenario::Source::find(&raw.base, dir).map_err(|e| SweepError::Base {
+            file: file.to_path_buf(),
+            base: raw.base.clone(),
+            source: Box::new(e),
+        })?;
         if raw.settings.is_some() && raw.analysis != Analysis::CriticalSpeed {
             return Err(SweepError::Field {
                 file: file.to_path_buf(),
@@ -595,6 +574,7 @@ impl Sweep {
             base_dir,
             fingerprint: format!("{:016x}", fnv64(fp_text.as_bytes())),
             cases: Vec::new(),
+            inputs: Vec::new(),
         };
         // the base alone, then every value alone (an error names its key), then every case
         sweep.scenario_with(&[]).map_err(|e| SweepError::Base {
@@ -634,10 +614,13 @@ impl Sweep {
                 });
             }
         }
-        for c in &sweep.cases {
+        for k in 0..sweep.cases.len() {
+            let c = &sweep.cases[k];
             let sc = sweep.scenario(c)?;
             sweep.check_variants(c, &sc)?;
             sweep.check_search(c, &sc)?;
+            let h = inputs_hash(&sc);
+            sweep.inputs.push(h);
         }
         Ok(sweep)
     }
@@ -697,20 +680,7 @@ impl Sweep {
         let total: usize = self.values.iter().map(|v| v.len()).product();
         (0..total)
             .map(|index| {
-                // the last key varies fastest
-                let mut rest = index;
-                let mut pick = vec![0; self.keys.len()];
-                for k in (0..self.keys.len()).rev() {
-                    pick[k] = rest % self.values[k].len();
-                    rest /= self.values[k].len();
-                }
-                let pairs: Vec<(&str, &toml::Value)> = self
-                    .keys
-                    .iter()
-                    .zip(&pick)
-                    .enumerate()
-                    .map(|(k, (key, &j))| (key.as_str(), &self.values[k][j]))
-                    .collect();
+                let pairs = self.values_at(index);
                 Case {
                     case_id: case_id(&pairs),
                     index,
@@ -732,11 +702,10 @@ impl Sweep {
         describe(&self.keys, &case.values)
     }
 
-    /// The toml values of a case.
-    fn case_values(&self, case: &Case) -> Vec<(&str, &toml::Value)> {
-        // the case's values are found again from its index
-        let mut rest = case.index;
+    /// The (key, value) pairs of the case at enumeration position `index`: the last key varies fastest.
+    fn values_at(&self, index: usize) -> Vec<(&str, &toml::Value)> {
         let mut pick = vec![0; self.keys.len()];
+        let mut rest = index;
         for k in (0..self.keys.len()).rev() {
             pick[k] = rest % self.values[k].len();
             rest /= self.values[k].len();
@@ -748,33 +717,15 @@ impl Sweep {
             .collect()
     }
 
-    /// A hash of what a case computes from, beyond the sweep's fingerprint: the scenario as read, with the contents
-    /// of the files it names (vehicle and friction parameters, a measured irregularity). A record made from other
-    /// inputs (a parameter file edited since) is run again. Paths are left out, so a moved folder is the same case.
-    pub fn inputs_hash(&self, case: &Case) -> Result<String, SweepError> {
-        let sc = self.scenario(case)?;
-        let text = format!(
-            "{:?}|{:?}|{:?}|{}|{}|{}|{}|{:?}|{:?}|{}|{:?}|{:?}|{:?}",
-            sc.params.values,
-            sc.friction,
-            sc.adapter_pairs,
-            sc.wheel_rail_mu,
-            sc.speed,
-            sc.distance,
-            sc.output_interval,
-            sc.track,
-            sc.irregularities,
-            sc.rtol,
-            sc.speeds,
-            sc.stability,
-            sc.contact,
-        );
-        Ok(format!("{:016x}", fnv64(text.as_bytes())))
+    /// The hash of what `case` computes from, beyond the sweep's fingerprint (see [`inputs_hash`]), taken when the
+    /// sweep was read.
+    pub fn inputs_hash(&self, case: &Case) -> &str {
+        &self.inputs[case.index]
     }
 
     /// The scenario of a case: the base with the case's values.
     pub fn scenario(&self, case: &Case) -> Result<Scenario, SweepError> {
-        self.scenario_with(&self.case_values(case))
+        self.scenario_with(&self.values_at(case.index))
             .map_err(|source| SweepError::Case {
                 file: self.file.clone(),
                 case_id: case.case_id.clone(),
@@ -928,6 +879,29 @@ impl Sweep {
             hint: hint.join(" and "),
         })
     }
+}
+
+/// A hash of what a case computes from, beyond the sweep's fingerprint: the scenario as read, with the contents of
+/// the files it names (vehicle and friction parameters, a measured irregularity). A record made from other inputs (a
+/// parameter file edited since) is run again. Paths are left out, so a moved folder is the same case.
+fn inputs_hash(sc: &Scenario) -> String {
+    let text = format!(
+        "{:?}|{:?}|{:?}|{}|{}|{}|{}|{:?}|{:?}|{}|{:?}|{:?}|{:?}",
+        sc.params.values,
+        sc.friction,
+        sc.adapter_pairs,
+        sc.wheel_rail_mu,
+        sc.speed,
+        sc.distance,
+        sc.output_interval,
+        sc.track,
+        sc.irregularities,
+        sc.rtol,
+        sc.speeds,
+        sc.stability,
+        sc.contact,
+    );
+    format!("{:016x}", fnv64(text.as_bytes()))
 }
 
 /// `key = value, ...`.

@@ -192,7 +192,7 @@ pub fn submit(
     .map_err(|e| SweepError::Slurm {
         message: format!(
             "{}; the job array {array_job} was submitted already (scancel {array_job} stops it)",
-            super::exec::chain(&e)
+            crate::error_chain(&e)
         ),
     })?
     .split(';')
