@@ -153,7 +153,8 @@ pub(crate) fn key_path_at(text: &str, pos: usize) -> String {
 
 /// Why a typed deserialisation of a TOML text failed.
 pub(crate) struct TomlFailure {
-    /// None for text that is no TOML at all; else the dotted path of the key at the error (empty for the top level)
+    /// None for text that is no TOML at all; else the dotted path of the key at the error (empty for the top level;
+    /// [`TomlFailure::shown`] names it in messages)
     pub field: Option<String>,
     /// toml's message: line, column, the line and what was expected
     pub message: String,
@@ -162,6 +163,15 @@ pub(crate) struct TomlFailure {
 }
 
 impl TomlFailure {
+    /// A field path as messages name it: `(top level)` for the empty path.
+    pub fn shown(field: String) -> String {
+        if field.is_empty() {
+            "(top level)".into()
+        } else {
+            field
+        }
+    }
+
     /// For an unknown key: serde's list of the keys the table takes.
     pub fn unknown_key(&self) -> Option<String> {
         self.detail.strip_prefix("unknown field ").map(|rest| {

@@ -402,11 +402,7 @@ impl Scenario {
             },
             Some(field) => ScenarioError::Field {
                 file: file.to_path_buf(),
-                field: if field.is_empty() {
-                    "(top level)".into()
-                } else {
-                    field
-                },
+                field: crate::params::TomlFailure::shown(field),
                 message: f.message,
             },
         })?;

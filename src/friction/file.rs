@@ -383,11 +383,7 @@ pub(super) fn parse(text: &str, file: &Path) -> Result<FrictionParams, ParamErro
             },
             None => ParamError::Field {
                 file: file.to_path_buf(),
-                field: if field.is_empty() {
-                    "(top level)".into()
-                } else {
-                    field
-                },
+                field: crate::params::TomlFailure::shown(field),
                 message: f.message,
             },
         },

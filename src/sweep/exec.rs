@@ -47,6 +47,17 @@ impl Manifest {
         }
     }
 
+    /// `<analysis> over <base> from <sweep file> (<fingerprint>)`, for messages.
+    fn summary(&self) -> String {
+        format!(
+            "{} over {} from {} ({})",
+            self.analysis.name(),
+            self.base,
+            self.sweep_file.display(),
+            self.fingerprint
+        )
+    }
+
     pub fn read(dir: &Path) -> Result<Manifest, SweepError> {
         let path = dir.join("sweep.json");
         let m: Manifest = read_json(&path)?;
@@ -246,20 +257,8 @@ pub fn run(
         if old.fingerprint != sweep.fingerprint {
             return Err(SweepError::OtherSweep {
                 dir: out.to_path_buf(),
-                found: format!(
-                    "{} over {} from {} ({})",
-                    old.analysis.name(),
-                    old.base,
-                    old.sweep_file.display(),
-                    old.fingerprint
-                ),
-                expected: format!(
-                    "{} over {} from {} ({})",
-                    sweep.analysis.name(),
-                    sweep.base,
-                    sweep.file.display(),
-                    sweep.fingerprint
-                ),
+                found: old.summary(),
+                expected: Manifest::of(sweep, opts.shard).summary(),
             });
         }
     }

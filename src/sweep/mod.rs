@@ -450,11 +450,7 @@ impl Sweep {
             },
             Some(field) => SweepError::Field {
                 file: file.to_path_buf(),
-                field: if field.is_empty() {
-                    "(top level)".into()
-                } else {
-                    field
-                },
+                field: crate::params::TomlFailure::shown(field),
                 message: f.message,
             },
         })?;
