@@ -19,7 +19,7 @@ use crate::contact::table::{ContactTable, TableError};
 use crate::contact::wheel::{Side, WheelContact, WheelInput};
 use crate::equilibrium::{self, EquilibriumError, StandIns};
 use crate::friction::{ElementJac, FrictionParams, Mode, Vec2};
-use crate::layout::{comp, param, ElementLayout, N_DOF, N_ELEMENTS};
+use crate::layout::{comp, param, ElementLayout, N_DOF, N_ELEMENTS, N_PARAMS};
 use crate::params::Params;
 use crate::track::{Irregularities, Track};
 use crate::wagon::{Sparse, TrackInputs, Wagon};
@@ -442,6 +442,20 @@ impl System {
         // static equilibrium with linear stand-ins (vertical wheel springs, stuck adapters)
         let stand = StandIns::default();
         let eq = equilibrium::solve(&mut sys.wagon, &TrackInputs::straight(), 0.0, &stand)?;
+        let x = sys.place(&eq.q, &eq.e, &eq.wheel_loads)?;
+        Ok((sys, x))
+    }
+
+    /// Takes `q` as the point the run starts from (and the linearisation is taken about): each wheel's static load
+    /// (the Hertz reference) from `wheel_loads`, each wheelset's reference height and roll, and the friction anchors
+    /// where the elements stand unloaded at the element kinematics `e`. Returns the state x there (velocities zero).
+    fn place(
+        &mut self,
+        q: &[f64; N_DOF],
+        e: &[f64; N_ELEMENTS],
+        wheel_loads: &[f64; 8],
+    ) -> Result<Vec<f64>, SystemError> {
+        let sys = self;
         let t0 = sys
             .contact_table_at(0.0)
             .map_err(|error| SystemError::Contact {
@@ -456,49 +470,68 @@ impl System {
             .interpolate(0.0)
             .map(|i| (i.left.angle.0, i.right.angle.0))
             .unwrap_or((0.0, 0.0));
-        for (w, q) in eq.wheel_loads.iter().enumerate() {
+        for (w, load) in wheel_loads.iter().enumerate() {
             let a = if w % 2 == 0 { angle0.0 } else { angle0.1 };
-            sys.static_load[w] = q / a.cos();
+            sys.static_load[w] = load / a.cos();
         }
         for ws in 0..4 {
             let b = sys.wheelset_body[ws];
-            sys.eq_ref[ws] = (eq.q[6 * b + 2], eq.q[6 * b + 3]);
+            sys.eq_ref[ws] = (q[6 * b + 2], q[6 * b + 3]);
         }
         let mut x = vec![0.0; N_X];
-        x[..N_DOF].copy_from_slice(&eq.q);
+        x[..N_DOF].copy_from_slice(q);
         // friction anchors where the elements stand unloaded
         for (k, &a) in sys.layout.adapters.iter().enumerate() {
-            let d = Vec2::new(eq.e[a + comp::ADAPTER_DX], eq.e[a + comp::ADAPTER_DY]);
+            let d = Vec2::new(e[a + comp::ADAPTER_DX], e[a + comp::ADAPTER_DY]);
             let z = sys.cfg.friction.adapter.initial_state(d);
             x[Z0 + 2 * k] = z[0];
             x[Z0 + 2 * k + 1] = z[1];
         }
         for (k, &wd) in sys.layout.wedges.iter().enumerate() {
-            let z = sys
-                .cfg
-                .friction
-                .wedge
-                .initial_state(wedge_inputs(&eq.e, wd));
+            let z = sys.cfg.friction.wedge.initial_state(wedge_inputs(e, wd));
             x[Z_WEDGE + 3 * k..Z_WEDGE + 3 * k + 3].copy_from_slice(&z);
         }
         for (k, &b) in sys.layout.bowls.iter().enumerate() {
-            let z = sys
-                .cfg
-                .friction
-                .bowl
-                .initial_state(eq.e[b + comp::BOWL_YAW]);
+            let z = sys.cfg.friction.bowl.initial_state(e[b + comp::BOWL_YAW]);
             x[Z_BOWL + 2 * k] = z[0];
             x[Z_BOWL + 2 * k + 1] = z[1];
         }
         for (k, &b) in sys.layout.side_bearers.iter().enumerate() {
-            let z = sys.cfg.friction.side_bearer.initial_state(
-                eq.e[b + comp::SIDE_BEARER_DX],
-                eq.e[b + comp::SIDE_BEARER_DY],
-            );
+            let z = sys
+                .cfg
+                .friction
+                .side_bearer
+                .initial_state(e[b + comp::SIDE_BEARER_DX], e[b + comp::SIDE_BEARER_DY]);
             x[Z_SIDE_BEARER + 2 * k] = z[0];
             x[Z_SIDE_BEARER + 2 * k + 1] = z[1];
         }
-        Ok((sys, x))
+        Ok(x)
+    }
+
+    /// Moves the starting (linearisation) point to `q` on straight level track without solving for the
+    /// equilibrium: the wheels' static loads are the stand-in springs' loads there, as [`System::new`] takes them
+    /// from its equilibrium, and the anchors are placed as it places them. With [`System::set_param_tangent`], the
+    /// point of the sensitivity study's tangent `(q0 + dq, p + dp)`. Returns the state x.
+    pub fn place_at(&mut self, q: &[f64; N_DOF]) -> Result<Vec<f64>, SystemError> {
+        let stand = StandIns::default();
+        let (mut e, mut e_dot) = ([0.0; N_ELEMENTS], [0.0; N_ELEMENTS]);
+        self.wagon.elements(
+            q,
+            &[0.0; N_DOF],
+            &TrackInputs::straight(),
+            &mut e,
+            &mut e_dot,
+        );
+        let wheel_loads: [f64; 8] = std::array::from_fn(|i| {
+            -stand.wheel_vertical * e[self.layout.wheels[i] + comp::WHEEL_CZ]
+        });
+        self.place(q, &e, &wheel_loads)
+    }
+
+    /// The generated terms with the parameters stepped by `dp` to first order (None: the parameters themselves);
+    /// see [`Wagon::set_param_tangent`].
+    pub fn set_param_tangent(&mut self, dp: Option<&[f64; N_PARAMS]>) {
+        self.wagon.set_param_tangent(dp);
     }
 
     fn contact_table_at(&self, y: f64) -> Result<(f64, f64), TableError> {

@@ -100,6 +100,24 @@ impl TrackInputs {
     }
 }
 
+/// The diagonal of the generated mass matrix at `p`.
+fn mass_diagonal(p: &[f64; N_PARAMS]) -> [f64; N_DOF] {
+    let mut mass = [0.0; gen::mass_matrix::MASS_NNZ];
+    gen::mass_matrix::eval(p, &mut mass, &mut [0.0; gen::mass_matrix::N_WORK]);
+    let mut mass_diag = [0.0; N_DOF];
+    for c in 0..N_DOF {
+        for k in gen::mass_matrix::MASS_COLIND[c]..gen::mass_matrix::MASS_COLIND[c + 1] {
+            debug_assert_eq!(
+                gen::mass_matrix::MASS_ROW[k],
+                c,
+                "the mass matrix is diagonal"
+            );
+            mass_diag[c] = mass[k];
+        }
+    }
+    mass_diag
+}
+
 /// The wagon model with one parameter set, ready to evaluate.
 pub struct Wagon {
     p: Box<[f64; N_PARAMS]>,
@@ -113,6 +131,8 @@ pub struct Wagon {
     /// the fixed-model build (`generated/src/wagon/fixed_loaded`, the parameters folded into constants) is used
     /// for [`Wagon::forces`], [`Wagon::elements`] and [`Wagon::elements_jac`]: the parameters equal its values
     fixed: bool,
+    /// a step `dp` in parameter space taken to first order (see [`Wagon::set_param_tangent`])
+    tangent: Option<Box<[f64; N_PARAMS]>>,
 }
 
 /// Whether [`Wagon::new`] may select the fixed-model build: yes unless the environment variable
@@ -125,19 +145,7 @@ impl Wagon {
     pub fn new(params: &Params) -> Wagon {
         let mut p = Box::new([0.0; N_PARAMS]);
         p.copy_from_slice(&params.values);
-        let mut mass = [0.0; gen::mass_matrix::MASS_NNZ];
-        gen::mass_matrix::eval(&p, &mut mass, &mut [0.0; gen::mass_matrix::N_WORK]);
-        let mut mass_diag = [0.0; N_DOF];
-        for c in 0..N_DOF {
-            for k in gen::mass_matrix::MASS_COLIND[c]..gen::mass_matrix::MASS_COLIND[c + 1] {
-                debug_assert_eq!(
-                    gen::mass_matrix::MASS_ROW[k],
-                    c,
-                    "the mass matrix is diagonal"
-                );
-                mass_diag[c] = mass[k];
-            }
-        }
+        let mass_diag = mass_diagonal(&p);
         Wagon {
             p,
             mass_diag,
@@ -148,7 +156,140 @@ impl Wagon {
             w_energy: Box::new([0.0; gen::energy::N_WORK]),
             params: params.clone(),
             fixed: fixed_allowed() && gen::fixed_loaded::matches(&params.values),
+            tangent: None,
         }
+    }
+
+    /// Takes a step `dp` in parameter space to first order (None: back to the parameters themselves): from then on
+    /// [`Wagon::forces`], [`Wagon::forces_jac`], [`Wagon::elements`] and [`Wagon::elements_jac`] return their values
+    /// at the parameters plus their exact first-order change `(d/dp) dp`, from the generated `forces_dp`,
+    /// `forces_jac_dp`, `elements_dp` and `elements_jac_dp` (at the point of evaluation), and [`Wagon::mass_diag`]
+    /// is the mass matrix at `p + dp` (linear in p). A central difference over `+dp` and `-dp` of anything built from
+    /// these functions is then its exact derivative along dp in the generated terms, to second order in the
+    /// evaluation point's own step. The parametric functions are used (not the fixed-model build).
+    pub fn set_param_tangent(&mut self, dp: Option<&[f64; N_PARAMS]>) {
+        match dp {
+            Some(d) => {
+                let mut pd = *self.p;
+                for (a, b) in pd.iter_mut().zip(d) {
+                    *a += b;
+                }
+                self.mass_diag = mass_diagonal(&pd);
+                self.tangent = Some(Box::new(*d));
+                self.fixed = false;
+            }
+            None => {
+                self.mass_diag = mass_diagonal(&self.p);
+                self.tangent = None;
+                self.fixed = fixed_allowed() && gen::fixed_loaded::matches(&self.p[..]);
+            }
+        }
+    }
+
+    /// `d(G' lam)/dq` at q with the element forces `lam` held fixed (66 x 66, dense): the term of the equilibrium
+    /// residual's Jacobian that comes from the change of G (generated `elements_jac_t_dq`).
+    pub fn elements_jac_t_dq(
+        &self,
+        q: &[f64; N_DOF],
+        track: &TrackInputs,
+        lam: &[f64; N_ELEMENTS],
+    ) -> nalgebra::DMatrix<f64> {
+        use gen::elements_jac_t_dq as h;
+        let mut v = [0.0; h::DGTL_DQ_NNZ];
+        h::eval(q, &track.0, &self.p, lam, &mut v, &mut [0.0; h::N_WORK]);
+        Sparse {
+            nrow: h::DGTL_DQ_NROW,
+            ncol: h::DGTL_DQ_NCOL,
+            colind: &h::DGTL_DQ_COLIND,
+            row: &h::DGTL_DQ_ROW,
+            values: v.to_vec(),
+        }
+        .to_dense()
+    }
+
+    /// df/dp (66 x 53, dense) at (q, qd) (generated `forces_dp`).
+    pub fn forces_dp(
+        &self,
+        q: &[f64; N_DOF],
+        qd: &[f64; N_DOF],
+        track: &TrackInputs,
+        speed: f64,
+    ) -> nalgebra::DMatrix<f64> {
+        self.forces_dp_sparse(q, qd, track, speed).to_dense()
+    }
+
+    fn forces_dp_sparse(
+        &self,
+        q: &[f64; N_DOF],
+        qd: &[f64; N_DOF],
+        track: &TrackInputs,
+        speed: f64,
+    ) -> Sparse {
+        use gen::forces_dp as d;
+        let mut v = vec![0.0; d::DF_DP_NNZ];
+        d::eval(
+            q,
+            qd,
+            &track.0,
+            &[speed],
+            &self.p,
+            v.as_mut_slice().try_into().expect("pattern of df/dp"),
+            &mut [0.0; d::N_WORK],
+        );
+        Sparse {
+            nrow: d::DF_DP_NROW,
+            ncol: d::DF_DP_NCOL,
+            colind: &d::DF_DP_COLIND,
+            row: &d::DF_DP_ROW,
+            values: v,
+        }
+    }
+
+    /// de/dp (148 x 53, dense) at q (generated `elements_dp`).
+    pub fn elements_dp(&self, q: &[f64; N_DOF], track: &TrackInputs) -> nalgebra::DMatrix<f64> {
+        self.elements_dp_sparse(q, track).to_dense()
+    }
+
+    fn elements_dp_sparse(&self, q: &[f64; N_DOF], track: &TrackInputs) -> Sparse {
+        use gen::elements_dp as d;
+        let mut v = vec![0.0; d::DE_DP_NNZ];
+        d::eval(
+            q,
+            &track.0,
+            &self.p,
+            v.as_mut_slice().try_into().expect("pattern of de/dp"),
+            &mut [0.0; d::N_WORK],
+        );
+        Sparse {
+            nrow: d::DE_DP_NROW,
+            ncol: d::DE_DP_NCOL,
+            colind: &d::DE_DP_COLIND,
+            row: &d::DE_DP_ROW,
+            values: v,
+        }
+    }
+
+    /// The derivative of G = de/dq along `dp` (over G's pattern, generated `elements_jac_dp`).
+    pub fn elements_jac_dp(
+        &self,
+        q: &[f64; N_DOF],
+        track: &TrackInputs,
+        dp: &[f64; N_PARAMS],
+    ) -> Sparse {
+        use gen::elements_jac_dp as d;
+        let mut g = self.new_de_dq();
+        d::eval(
+            q,
+            &track.0,
+            &self.p,
+            dp,
+            g.values
+                .as_mut_slice()
+                .try_into()
+                .expect("pattern of de/dq"),
+            &mut [0.0; d::N_WORK],
+        );
+        g
     }
 
     /// True when the right-hand side's functions run the fixed-model build (see [`Wagon::set_fixed`]).
@@ -224,6 +365,10 @@ impl Wagon {
         } else {
             gen::forces::eval(q, qd, &track.0, &[speed], &self.p, f, &mut self.w_forces);
         }
+        if let Some(dp) = self.tangent.as_deref() {
+            self.forces_dp_sparse(q, qd, track, speed)
+                .mul_add(1.0, dp, f);
+        }
     }
 
     /// df/dq and df/dqd (sparse, over the patterns of [`Wagon::new_df_dq`] and [`Wagon::new_df_dqd`]).
@@ -257,6 +402,28 @@ impl Wagon {
             b,
             &mut self.w_forces_jac,
         );
+        if let Some(dp) = self.tangent.as_deref() {
+            // the directional derivatives have their parents' patterns (tests/param_derivatives.rs)
+            use gen::forces_jac_dp as d;
+            let (mut da, mut db) = ([0.0; d::DDF_DQ_NNZ], [0.0; d::DDF_DQD_NNZ]);
+            d::eval(
+                q,
+                qd,
+                &track.0,
+                &[speed],
+                &self.p,
+                dp,
+                &mut da,
+                &mut db,
+                &mut [0.0; d::N_WORK],
+            );
+            for (x, y) in a.iter_mut().zip(da) {
+                *x += y;
+            }
+            for (x, y) in b.iter_mut().zip(db) {
+                *x += y;
+            }
+        }
     }
 
     /// Element kinematics: relative displacements e and velocities e_dot = G qd (see `layout::ElementLayout`).
@@ -273,6 +440,11 @@ impl Wagon {
         } else {
             gen::elements::eval(q, qd, &track.0, &self.p, e, e_dot, &mut self.w_elements);
         }
+        if let Some(dp) = self.tangent.as_deref() {
+            // e_dot = G qd, so its change along dp is (dG/dp dp) qd
+            self.elements_dp_sparse(q, track).mul_add(1.0, dp, e);
+            self.elements_jac_dp(q, track, dp).mul_add(1.0, qd, e_dot);
+        }
     }
 
     /// G = de/dq (sparse, over the pattern of [`Wagon::new_de_dq`]).
@@ -287,6 +459,12 @@ impl Wagon {
             gen::fixed_loaded::elements_jac::eval(q, &track.0, a, &mut self.w_elements_jac);
         } else {
             j::eval(q, &track.0, &self.p, a, &mut self.w_elements_jac);
+        }
+        if let Some(dp) = self.tangent.as_deref() {
+            let d = self.elements_jac_dp(q, track, dp);
+            for (x, y) in g.values.iter_mut().zip(&d.values) {
+                *x += y;
+            }
         }
     }
 

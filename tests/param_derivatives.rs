@@ -256,3 +256,57 @@ fn elements_jac_dp_matches_differences_of_elements_jac() {
         }
     }
 }
+
+/// `elements_jac_t_dq` (d(G' lam)/dq with lam held, the equilibrium Jacobian's geometric term) against central
+/// differences of `G(q)' lam` from `elements_jac`, in every coordinate.
+#[test]
+fn elements_jac_t_dq_matches_differences_of_g_transpose_lam() {
+    use g::elements_jac as ej;
+    use g::elements_jac_t_dq as eh;
+    let mut r = Rng(17);
+    for (n, x) in points().iter().enumerate() {
+        // element forces of the order of the wheel loads and spring forces (N)
+        let lam: [f64; 148] = std::array::from_fn(|_| 5e4 * r.next());
+        let mut hv = [0.0; eh::DGTL_DQ_NNZ];
+        eh::eval(&x.q, &x.track, &x.p, &lam, &mut hv, &mut [0.0; eh::N_WORK]);
+        let mut exact = vec![0.0; 66 * 66];
+        for c in 0..66 {
+            for k in eh::DGTL_DQ_COLIND[c]..eh::DGTL_DQ_COLIND[c + 1] {
+                exact[eh::DGTL_DQ_ROW[k] * 66 + c] = hv[k];
+            }
+        }
+        // G' lam at q
+        let gtl = |q: &[f64; 66]| {
+            let mut a = [0.0; ej::DE_DQ_NNZ];
+            ej::eval(q, &x.track, &x.p, &mut a, &mut [0.0; ej::N_WORK]);
+            let mut out = [0.0; 66];
+            for (c, o) in out.iter_mut().enumerate() {
+                for k in ej::DE_DQ_COLIND[c]..ej::DE_DQ_COLIND[c + 1] {
+                    *o += a[k] * lam[ej::DE_DQ_ROW[k]];
+                }
+            }
+            out
+        };
+        let h = 1e-6;
+        let mut fd = vec![0.0; 66 * 66];
+        let mut magnitude = 0.0f64;
+        for j in 0..66 {
+            let (mut up, mut down) = (x.q, x.q);
+            up[j] += h;
+            down[j] -= h;
+            let (u, d) = (gtl(&up), gtl(&down));
+            magnitude = magnitude.max(largest(&u));
+            for i in 0..66 {
+                fd[i * 66 + j] = (u[i] - d[i]) / (2.0 * h);
+            }
+        }
+        check(
+            &format!("point {n}: d(G' lam)/dq"),
+            &exact,
+            &fd,
+            magnitude,
+            h,
+        );
+        assert!(largest(&exact) > 0.0, "the term is not identically zero");
+    }
+}

@@ -138,7 +138,8 @@ fn wagon_options(params: &[&str], speed: Option<f64>) -> (Scenario, SensitivityO
         },
         speed,
         params: Some(params.iter().map(|s| s.to_string()).collect()),
-        rel_step: 1e-4,
+        rel_step: 1e-3,
+        derivatives: threepiece::study::sensitivity::Derivatives::Generated,
     };
     (sc, opts)
 }
@@ -335,4 +336,113 @@ fn sensitivity_cli_keeps_its_contract() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--speed V"));
     std::fs::remove_dir_all(&d).ok();
+}
+
+/// The equilibrium's implicit-function derivative `dq0/dp` (`WagonLinear::equilibrium_tangent`, from the generated
+/// `forces_dp`, `elements_dp`, `elements_jac_dp` and `elements_jac_t_dq`) against central differences of the
+/// equilibrium itself, found again by Newton with the parameter 1e-4 up and down, for every vehicle parameter.
+/// (The whole wagon's rolling forward, which nothing holds in statics, is left out of both: it carries no
+/// displacement of the springs.)
+#[test]
+fn equilibrium_derivative_matches_differences_of_the_equilibrium() {
+    let (sc, opts) = wagon_options(&[], None);
+    let build = |s: &Scenario| {
+        let cfg = linear::inputs(s, &opts.choice).unwrap();
+        linear::build(cfg, &opts.choice, None).unwrap()
+    };
+    let w = build(&sc);
+    let dq0 = w.equilibrium_tangent().unwrap();
+    let mut worst: (f64, &str) = (0.0, "");
+    for (k, info) in threepiece_generated::wagon::PARAMS.iter().enumerate() {
+        let p = sc.params.get(info.name).unwrap();
+        let h = 1e-4 * if p != 0.0 { p.abs() } else { 1.0 };
+        let at = |x: f64| {
+            let mut s2 = sc.clone();
+            s2.params.set(info.name, x).ok()?;
+            Some(build(&s2).x0)
+        };
+        let (Some(up), Some(down)) = (at(p + h), at(p - h)) else {
+            continue;
+        };
+        // compare the displacements that load the springs: every coordinate but the wheelsets' pitch (spin) and
+        // the longitudinal ones, which the rolling mode moves
+        let scale = (0..66)
+            .map(|i| dq0[(i, k)].abs())
+            .fold(0.0f64, f64::max)
+            .max(1e-12);
+        let mut err = 0.0f64;
+        for i in 0..66 {
+            let (dof, body) = (i % 6, i / 6);
+            if dof == 0 || (body >= 7 && dof == 4) {
+                continue;
+            }
+            let fd = (up[i] - down[i]) / (2.0 * h);
+            err = err.max((fd - dq0[(i, k)]).abs());
+        }
+        // the differences' own noise: Newton's tolerance leaves about 1e-16 m in q0
+        let noise = 1e-14 / h;
+        let rel = err / scale;
+        if scale > noise && rel > worst.0 {
+            worst = (rel, info.name);
+        }
+        assert!(
+            err <= 1e-5 * scale + noise,
+            "{}: dq0/dp differs from differences of the equilibrium by {err:.3e} (largest entry {scale:.3e})",
+            info.name
+        );
+    }
+    eprintln!("largest relative difference {:.2e} ({})", worst.0, worst.1);
+}
+
+/// dA/dp from the generated derivatives (the tangent: `forces_dp`, `forces_jac_dp`, `elements_dp`,
+/// `elements_jac_dp`, with the equilibrium's implicit-function derivative) against the independent way, central
+/// differences of the whole linearisation rebuilt at each stepped value (equilibrium by Newton, contact
+/// linearisation at the new loads), for every one of the 53 vehicle parameters: the elasticities agree within
+/// 1e-4, and within 0.1 % where they exceed 1e-3. With one single element sliding, so that the tangent keeps
+/// the chosen element states.
+#[test]
+fn generated_tangent_matches_rebuilt_differences_for_every_parameter() {
+    let (sc, mut opts) = wagon_options(&[], None);
+    opts.params = None;
+    opts.choice.sliding_elements = vec!["wedge_1L_front".to_string()];
+    let g = sens::run(&sc, &opts).unwrap();
+    opts.derivatives = sens::Derivatives::Differences;
+    let d = sens::run(&sc, &opts).unwrap();
+    assert_eq!(g.parameters.len(), 53);
+    let mut n_generated = 0;
+    for r in &g.parameters {
+        let o = d
+            .parameters
+            .iter()
+            .find(|o| o.parameter == r.parameter)
+            .unwrap();
+        if r.difference == "generated" {
+            n_generated += 1;
+        } else {
+            assert_eq!(r.difference, "central", "{}", r.parameter);
+        }
+        let diff = (r.elasticity - o.elasticity).abs();
+        eprintln!(
+            "{}: elasticity {:+.6} ({}) against {:+.6} rebuilt",
+            r.parameter, r.elasticity, r.difference, o.elasticity
+        );
+        assert!(
+            diff < 1e-4,
+            "{}: {} vs {}",
+            r.parameter,
+            r.elasticity,
+            o.elasticity
+        );
+        if o.elasticity.abs() > 1e-3 {
+            assert!(
+                diff < 1e-3 * o.elasticity.abs(),
+                "{}: {} vs {}",
+                r.parameter,
+                r.elasticity,
+                o.elasticity
+            );
+        }
+    }
+    // all but the two parameters that the runtime's contact reads itself come from the generated derivatives
+    assert_eq!(n_generated, 51);
 }

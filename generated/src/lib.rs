@@ -87,7 +87,7 @@ impl FunctionInfo {
     }
 }
 /// Every generated function.
-pub static FUNCTIONS: [FunctionInfo; 16] = [
+pub static FUNCTIONS: [FunctionInfo; 17] = [
     crate::FunctionInfo {
         model: "opcheck",
         name: "ops",
@@ -177,6 +177,15 @@ pub static FUNCTIONS: [FunctionInfo; 16] = [
         n_work: wagon::elements_jac_dp::N_WORK,
         n_ops: wagon::elements_jac_dp::N_OPS,
         eval: wagon::elements_jac_dp::eval_dyn,
+    },
+    crate::FunctionInfo {
+        model: "wagon",
+        name: "elements_jac_t_dq",
+        inputs: &wagon::elements_jac_t_dq::INPUTS,
+        outputs: &wagon::elements_jac_t_dq::OUTPUTS,
+        n_work: wagon::elements_jac_t_dq::N_WORK,
+        n_ops: wagon::elements_jac_t_dq::N_OPS,
+        eval: wagon::elements_jac_t_dq::eval_dyn,
     },
     crate::FunctionInfo {
         model: "wagon",

@@ -386,6 +386,7 @@ class Wagon:
         # dR/dp), and the directional derivatives in parameter space of the force and element Jacobians along dp
         # (dA/dp of the eigenvalue sensitivity, with dp = e_k)
         dp = ca.SX.sym("dp", p.numel())
+        lam = ca.SX.sym("lam", e.numel())
         jq, jqd, g = ca.jacobian(self.force, q), ca.jacobian(self.force, qd), ca.jacobian(e, q)
 
         def along(m):
@@ -419,6 +420,16 @@ class Wagon:
             ),
             ca.Function(
                 "elements_jac_dp", [q, tr, p, dp], [cse(along(g))], ["q", "track", "p", "dp"], ["dde_dq"]
+            ),
+            # d(G' lam)/dq for element forces lam held fixed: the term of the equilibrium residual's exact Jacobian
+            # (R = f - G' K e) that Newton leaves out, for the implicit-function derivative dq0/dp of the
+            # sensitivity study
+            ca.Function(
+                "elements_jac_t_dq",
+                [q, tr, p, lam],
+                [cse(ca.jacobian(ca.mtimes(g.T, lam), q))],
+                ["q", "track", "p", "lam"],
+                ["dgtl_dq"],
             ),
             ca.Function(
                 "energy",

@@ -82,6 +82,8 @@ pub struct WagonLinear {
     pub settings: LinearSettings,
     /// normal force of each adapter at the equilibrium (N)
     pub adapter_normal: [f64; 8],
+    /// about the static equilibrium on straight track ([`WagonLinear::straight`]), not a curving state
+    straight: bool,
 }
 
 impl WagonLinear {
@@ -107,6 +109,7 @@ impl WagonLinear {
             elements,
             settings,
             adapter_normal,
+            straight: true,
         })
     }
 
@@ -199,6 +202,7 @@ impl WagonLinear {
                 elements,
                 settings,
                 adapter_normal,
+                straight: false,
             },
             residual,
         ))
@@ -318,6 +322,109 @@ impl WagonLinear {
         self.sys.linear = Some(self.elements);
         let mut jac = DMatrix::zeros(N_X, N_X);
         let r = self.sys.jacobian(0.0, &self.x0, &mut jac);
+        self.sys.linear = None;
+        r?;
+        Ok(jac.view((0, 0), (N_STATE, N_STATE)).into_owned())
+    }
+
+    /// The derivative of the static equilibrium q0 in every parameter, `dq0/dp` (66 x 53), by the implicit function
+    /// theorem on the equilibrium's residual `R(q, p) = f(q, 0, p) - G(q, p)' K e(q, p)` (the stand-ins of
+    /// [`crate::equilibrium`], at rest on straight level track, as [`System::new`] solves it):
+    /// `dR/dq dq0/dp = -dR/dp`, all from generated functions:
+    /// - `dR/dq = df/dq - G' K G - d(G' K e)/dq` (`forces_jac`, `elements_jac`, `elements_jac_t_dq`);
+    /// - `dR/dp = df/dp - G' K de/dp - (dG/dp)' K e` (`forces_dp`, `elements_dp`, `elements_jac_dp`).
+    ///
+    /// The one motion nothing holds in statics (the whole wagon rolling forward, which Newton regularises) is left
+    /// out: the least-squares solution of smallest norm (singular values below 1e-10 of the largest dropped).
+    /// Only about the straight equilibrium (not a curving state).
+    pub fn equilibrium_tangent(&self) -> Result<DMatrix<f64>, StabilityError> {
+        use crate::equilibrium::StandIns;
+        use crate::layout::{N_ELEMENTS, N_PARAMS};
+        use crate::wagon::{TrackInputs, Wagon};
+        if !self.straight {
+            return Err(StabilityError::Derivative {
+                what: "the equilibrium's derivative in the parameters",
+                why: "only about the static equilibrium on straight track (a steady curving state is found by a \
+                      run, not from a residual)",
+            });
+        }
+        let mut wg = Wagon::new(&self.sys.cfg.params);
+        let tr = TrackInputs::straight();
+        let q0: [f64; N_DOF] = std::array::from_fn(|i| self.x0[i]);
+        let zero = [0.0; N_DOF];
+        let (mut dfq, mut dfqd) = (wg.new_df_dq(), wg.new_df_dqd());
+        wg.forces_jac(&q0, &zero, &tr, 0.0, &mut dfq, &mut dfqd);
+        let mut g = wg.new_de_dq();
+        wg.elements_jac(&q0, &tr, &mut g);
+        let (mut e, mut e_dot) = ([0.0; N_ELEMENTS], [0.0; N_ELEMENTS]);
+        wg.elements(&q0, &zero, &tr, &mut e, &mut e_dot);
+        let k = StandIns::default().stiffness(&ElementLayout::new());
+        let lam: [f64; N_ELEMENTS] = std::array::from_fn(|i| k[i] * e[i]);
+        let gd = g.to_dense();
+        let kg = DMatrix::from_fn(N_ELEMENTS, N_DOF, |i, j| k[i] * gd[(i, j)]);
+        let rq = dfq.to_dense() - gd.transpose() * &kg - wg.elements_jac_t_dq(&q0, &tr, &lam);
+        let mut rp = wg.forces_dp(&q0, &zero, &tr, 0.0) - kg.transpose() * wg.elements_dp(&q0, &tr);
+        for c in 0..N_PARAMS {
+            let mut dp = [0.0; N_PARAMS];
+            dp[c] = 1.0;
+            let mut col = [0.0; N_DOF];
+            wg.elements_jac_dp(&q0, &tr, &dp)
+                .mul_t_add(1.0, &lam, &mut col);
+            for (i, v) in col.iter().enumerate() {
+                rp[(i, c)] -= v;
+            }
+        }
+        let svd = rq.svd(true, true);
+        let tol = 1e-10 * svd.singular_values.max();
+        svd.solve(&(-rp), tol)
+            .map_err(|_| StabilityError::Derivative {
+                what: "the equilibrium's derivative in the parameters",
+                why: "the singular value decomposition of the equilibrium's Jacobian did not converge",
+            })
+    }
+
+    /// The state matrix at `speed` about the tangent point `(q0 + dq, p + dp)`: the generated terms with the
+    /// parameters stepped by `dp` to first order ([`System::set_param_tangent`]), the wheels' static loads, the
+    /// wheelsets' references and the friction anchors taken at `q0 + dq` ([`System::place_at`]), and the linear
+    /// elements at the element loads there. The central difference of this over `(dq, dp)` and `(-dq, -dp)` with
+    /// `dq = (dq0/dp) dp` is the total derivative of A along dp: exact in the generated terms, a difference through
+    /// the runtime's element and contact laws. The linearisation is left as it was.
+    pub fn matrix_tangent(
+        &mut self,
+        speed: f64,
+        dp: &[f64; crate::layout::N_PARAMS],
+        dq: &[f64; N_DOF],
+    ) -> Result<DMatrix<f64>, StabilityError> {
+        let q: [f64; N_DOF] = std::array::from_fn(|i| self.x0[i] + dq[i]);
+        self.sys.set_param_tangent(Some(dp));
+        let r = self.matrix_at_point(speed, &q);
+        self.sys.set_param_tangent(None);
+        let q0: [f64; N_DOF] = std::array::from_fn(|i| self.x0[i]);
+        self.sys.place_at(&q0)?;
+        r
+    }
+
+    fn matrix_at_point(
+        &mut self,
+        speed: f64,
+        q: &[f64; N_DOF],
+    ) -> Result<DMatrix<f64>, StabilityError> {
+        let x = self.sys.place_at(q)?;
+        let mut xdot = vec![0.0; N_X];
+        self.sys.rhs(0.0, &x, &mut xdot, true)?;
+        let adapter_normal = self.sys.observed.adapter_normal;
+        // the equivalent dampers at the loads there; which elements stick or slide stays as chosen (single
+        // sliding elements included)
+        let mut elements = Self::elements(&self.sys, &self.settings, &adapter_normal);
+        let chosen = &self.elements;
+        elements.adapter_stuck = chosen.adapter_stuck;
+        elements.wedge_stuck = chosen.wedge_stuck;
+        elements.bowl_stuck = chosen.bowl_stuck;
+        elements.side_bearer_stuck = chosen.side_bearer_stuck;
+        self.sys.cfg.speed = speed;
+        self.sys.linear = Some(elements);
+        let mut jac = DMatrix::zeros(N_X, N_X);
+        let r = self.sys.jacobian(0.0, &x, &mut jac);
         self.sys.linear = None;
         r?;
         Ok(jac.view((0, 0), (N_STATE, N_STATE)).into_owned())

@@ -43,6 +43,12 @@ pub enum StabilityError {
     /// a speed the linearisation cannot take
     #[error("speed {speed} m/s: the linearisation needs a finite speed of at least {min} m/s (the linear creep forces grow as 1/V: at rest the wheel/rail coupling is singular)")]
     Speed { speed: f64, min: f64 },
+    /// a derivative that the linearisation cannot give (`what`), and why
+    #[error("{what}: {why}")]
+    Derivative {
+        what: &'static str,
+        why: &'static str,
+    },
     /// a setting of the linearisation or of the search out of its range
     #[error("{name} = {value}: expected {expected}")]
     Setting {

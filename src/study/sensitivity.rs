@@ -4,12 +4,26 @@
 //! At the critical speed `V_c` the critical eigenvalue `lambda` of the state matrix `A(V, p)` has `Re lambda = 0`.
 //! With its right and left eigenvectors ([`crate::stability::sensitivity`]),
 //! `d lambda/dp = w^H (dA/dp) v / (w^H v)` and `dV_c/dp = -Re(d lambda/dp) / Re(d lambda/dV)`, one eigen-analysis
-//! for all parameters. `dA/dp` is the total derivative of the linearisation: the equilibrium found again (the
-//! static equilibrium that the linearisation is taken about moves with the masses, stiffnesses and geometry), the
-//! contact linearisation at the new wheel loads (and, for the wheel radius, a contact table at the new radius), the
-//! generated model at the new parameters; it is taken by central differences of the assembled `A` with a relative
-//! step (default 1e-4; forward where the parameter's constraint forbids the step below). `dA/dV` likewise in speed.
-//! The elasticity `(p / V_c) dV_c/dp` is the percentage change of the critical speed per percent of the parameter.
+//! for all parameters. The elasticity `(p / V_c) dV_c/dp` is the percentage change of the critical speed per
+//! percent of the parameter.
+//!
+//! `dA/dp` is the total derivative of the linearisation, which is taken about the static equilibrium q0(p), with
+//! the wheels' static loads and the sliding elements' equivalent dampers read off it. By default
+//! ([`Derivatives::Generated`]) it comes from the generated derivatives:
+//! - `dq0/dp` by the implicit function theorem on the equilibrium's residual
+//!   ([`WagonLinear::equilibrium_tangent`]: `forces_dp`, `elements_dp`, `elements_jac_dp`, `elements_jac_t_dq`);
+//! - the state matrix at the tangent point `(q0 + h dq0/dp, p + h)` and at `(q0 - h dq0/dp, p - h)`
+//!   ([`WagonLinear::matrix_tangent`]), where the generated terms (`forces`, `forces_jac`, `elements`,
+//!   `elements_jac`, the mass matrix) take the parameter step to first order from `forces_dp`, `forces_jac_dp`,
+//!   `elements_dp` and `elements_jac_dp`; their central difference is exact in the generated terms, and a
+//!   difference only through the runtime's laws (the contact linearisation at the static loads there, the
+//!   equivalent dampers at the element loads there).
+//!
+//! Two parameters are read by the runtime's contact itself (the wheel radius: a new contact table; the contact
+//! semi-spacing: the contact point), and for them, as for every parameter with [`Derivatives::Differences`], `A`
+//! is rebuilt at the stepped values (equilibrium by Newton, contact table, loads) and differenced. Default relative
+//! step 1e-3 (forward or backward where the parameter's constraint forbids a rebuilt step). `dA/dV` is a central
+//! difference in speed.
 
 use super::linear::{self, LinearChoice, SpeedSearch};
 use super::{create_dir, write_json, write_text, StudyError};
@@ -33,7 +47,37 @@ pub struct SensitivityOptions {
     pub params: Option<Vec<String>>,
     /// relative step of the central differences of A
     pub rel_step: f64,
+    /// how dA/dp is taken
+    pub derivatives: Derivatives,
 }
+
+/// How the study takes dA/dp.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Derivatives {
+    /// from the generated parameter derivatives and the equilibrium's implicit-function derivative (the default;
+    /// see the module's text)
+    Generated,
+    /// central differences of the whole linearisation rebuilt at each stepped parameter value (equilibrium found
+    /// again by Newton, contact table rebuilt): the independent check of `Generated`
+    Differences,
+}
+
+impl std::str::FromStr for Derivatives {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "generated" => Ok(Derivatives::Generated),
+            "differences" => Ok(Derivatives::Differences),
+            _ => Err(format!("`{s}`: expected `generated` or `differences`")),
+        }
+    }
+}
+
+/// The vehicle parameters that the runtime reads itself besides the generated model (the wheel radius: the contact
+/// table and the contact point; the contact semi-spacing: the contact point): their dA/dp is always taken by
+/// rebuilding the linearisation.
+const RUNTIME_PARAMS: [&str; 2] = ["wheelset.wheel_radius", "wheelset.contact_semi_spacing"];
 
 /// One parameter's row.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -49,8 +93,9 @@ pub struct ParameterRow {
     /// d lambda/dp (1/s per unit)
     pub dlambda_dp_re: f64,
     pub dlambda_dp_im: f64,
-    /// the step of the difference (in the parameter's unit) and its kind: central, forward, backward, or why
-    /// there is none (the derivatives are then NaN)
+    /// the step (in the parameter's unit) and how dA/dp was taken: `generated` (the tangent of the generated
+    /// derivatives), `central`, `forward`, `backward` (differences of the rebuilt linearisation), or why there is
+    /// none (the derivatives are then NaN)
     pub step: f64,
     pub difference: String,
 }
@@ -82,8 +127,23 @@ pub struct SensitivityReport {
     pub sensitivity_wall_time_s: f64,
 }
 
-const METHOD: &str = "d lambda/dp = w^H (dA/dp) v / (w^H v) at the eigenvalue; dA/dp (and dA/dV) by central differences \
-                      of the assembled linearisation, the equilibrium and contact linearisation found again at each step";
+/// `sensitivity.json`'s `method`, by [`Derivatives`].
+fn method_text(d: Derivatives) -> &'static str {
+    match d {
+        Derivatives::Generated => {
+            "d lambda/dp = w^H (dA/dp) v / (w^H v) at the eigenvalue; dA/dp along each parameter from the generated \
+             derivatives (forces_dp, forces_jac_dp, elements_dp, elements_jac_dp) with the equilibrium's \
+             implicit-function derivative dq0/dp (forces_dp, elements_dp, elements_jac_dp, elements_jac_t_dq), a \
+             central difference only through the runtime's element and contact laws; the wheel radius and the \
+             contact semi-spacing (read by the runtime's contact) by central differences of the rebuilt \
+             linearisation; dA/dV by central differences"
+        }
+        Derivatives::Differences => {
+            "d lambda/dp = w^H (dA/dp) v / (w^H v) at the eigenvalue; dA/dp (and dA/dV) by central differences of \
+             the assembled linearisation, the equilibrium and contact linearisation found again at each step"
+        }
+    }
+}
 
 /// The sensitivity study of `sc` (see the module's text).
 pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport, StudyError> {
@@ -206,9 +266,18 @@ pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport
     };
     let lam = pair.lambda;
     let zeta = stability::damping_ratio(lam);
+    let dq0 = match opts.derivatives {
+        Derivatives::Generated => Some(w.equilibrium_tangent()?),
+        Derivatives::Differences => None,
+    };
+    // one linearisation per worker for the tangent matrices (they leave it as it was)
+    let worker = || -> Option<WagonLinear> {
+        let cfg = linear::inputs(sc, &opts.choice).ok()?;
+        linear::build(cfg, &opts.choice, None).ok()
+    };
     let rows: Vec<ParameterRow> = names
         .par_iter()
-        .map(|&name| {
+        .map_init(worker, |wl, &name| {
             let info = PARAMS
                 .iter()
                 .find(|i| i.name == name)
@@ -227,14 +296,53 @@ pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport
                 };
                 build().map_err(|e| crate::error_chain(&e))
             };
-            let (da, difference) = match (matrix_at(value + h), matrix_at(value - h)) {
-                (Ok(up), Ok(down)) => ((up - down) / (2.0 * h), "central".to_string()),
-                (Ok(up), Err(_)) => ((up - &a) / h, "forward".into()),
-                (Err(_), Ok(down)) => ((&a - down) / h, "backward".into()),
-                (Err(e), Err(_)) => (
-                    DMatrix::from_element(a.nrows(), a.ncols(), f64::NAN),
-                    format!("none: {e}"),
-                ),
+            let tangent = match (&dq0, RUNTIME_PARAMS.contains(&name)) {
+                (Some(dq0), false) => {
+                    let k = PARAMS
+                        .iter()
+                        .position(|i| i.name == name)
+                        .expect("a known name");
+                    Some(match wl.as_mut() {
+                        Some(wl) => {
+                            let mut dp = [0.0; crate::layout::N_PARAMS];
+                            dp[k] = h;
+                            let dq: [f64; N_DOF] = std::array::from_fn(|i| h * dq0[(i, k)]);
+                            let minus = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| -x).collect() };
+                            let (dpm, dqm) = (minus(&dp), minus(&dq));
+                            let up = wl.matrix_tangent(speed, &dp, &dq);
+                            let down = wl.matrix_tangent(
+                                speed,
+                                dpm.as_slice().try_into().expect("53 parameters"),
+                                dqm.as_slice().try_into().expect("66 coordinates"),
+                            );
+                            match (up, down) {
+                                (Ok(u), Ok(d)) => ((u - d) / (2.0 * h), "generated".to_string()),
+                                (Err(e), _) | (_, Err(e)) => (
+                                    DMatrix::from_element(a.nrows(), a.ncols(), f64::NAN),
+                                    format!("none: {}", crate::error_chain(&e)),
+                                ),
+                            }
+                        }
+                        None => (
+                            DMatrix::from_element(a.nrows(), a.ncols(), f64::NAN),
+                            "none: the linearisation could not be built again".to_string(),
+                        ),
+                    })
+                }
+                _ => None,
+            };
+            let (da, difference) = if let Some(t) = tangent {
+                t
+            } else {
+                match (matrix_at(value + h), matrix_at(value - h)) {
+                    (Ok(up), Ok(down)) => ((up - down) / (2.0 * h), "central".to_string()),
+                    (Ok(up), Err(_)) => ((up - &a) / h, "forward".into()),
+                    (Err(_), Ok(down)) => ((&a - down) / h, "backward".into()),
+                    (Err(e), Err(_)) => (
+                        DMatrix::from_element(a.nrows(), a.ncols(), f64::NAN),
+                        format!("none: {e}"),
+                    ),
+                }
             };
             let dl: Complex<f64> = pair.derivative(&da);
             let (derivative, elasticity) = match (critical, dre_dv) {
@@ -289,7 +397,7 @@ pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport
         mode_freq_hz: lam.im / (2.0 * std::f64::consts::PI),
         damping_ratio: zeta,
         dre_dv,
-        method: METHOD,
+        method: method_text(opts.derivatives),
         settings: opts.choice.settings,
         parameters,
         search_wall_time_s: search_wall,

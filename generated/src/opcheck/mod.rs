@@ -6,6 +6,6 @@ pub const CASADI_VERSION: &str = "3.8.2";
 pub const DESCRIPTION: &str = "every supported CasADi operation, for the semantics test";
 pub const FUNCTIONS: [&str; 1] = ["ops"];
 pub const MODEL: &str = "opcheck";
-pub const MODEL_SOURCES_SHA256: &str = "9f3eaa9813de4200621d5d627f63c775eb23491e8a7f212f86a30557931ef083";
+pub const MODEL_SOURCES_SHA256: &str = "6286a783ada88cfac20ac594b43e41210205f1201020ba0d432a5186be3ab231";
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
 pub const GENERATOR_FINGERPRINT: &str = "f627eef67de76a7c";

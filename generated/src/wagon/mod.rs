@@ -10,6 +10,7 @@ pub mod forces_dp;
 pub mod elements_dp;
 pub mod forces_jac_dp;
 pub mod elements_jac_dp;
+pub mod elements_jac_t_dq;
 pub mod energy;
 pub mod fixed_loaded;
 pub const BODIES: [&str; 11] = [
@@ -239,7 +240,7 @@ pub const ELEMENTS_WHEELS: [&str; 8] = [
     "wheel_4L",
     "wheel_4R",
 ];
-pub const FUNCTIONS: [&str; 10] = [
+pub const FUNCTIONS: [&str; 11] = [
     "mass_matrix",
     "forces",
     "forces_jac",
@@ -249,11 +250,12 @@ pub const FUNCTIONS: [&str; 10] = [
     "elements_dp",
     "forces_jac_dp",
     "elements_jac_dp",
+    "elements_jac_t_dq",
     "energy",
 ];
 pub const GRAVITY: f64 = 9.81f64;
 pub const MODEL: &str = "wagon";
-pub const MODEL_SOURCES_SHA256: &str = "9f3eaa9813de4200621d5d627f63c775eb23491e8a7f212f86a30557931ef083";
+pub const MODEL_SOURCES_SHA256: &str = "6286a783ada88cfac20ac594b43e41210205f1201020ba0d432a5186be3ab231";
 /// The parameter vector `p`, in order: name (`section.key` of the TOML file), unit, constraint.
 pub const PARAMS: [crate::ParamInfo; 53] = [
     crate::ParamInfo {

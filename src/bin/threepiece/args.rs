@@ -139,9 +139,16 @@ pub struct SensitivityArgs {
     /// bisection tolerance of the search (m/s), default 0.01
     #[arg(long)]
     pub tol: Option<f64>,
-    /// relative step of the differences of the state matrix in each parameter
-    #[arg(long, default_value_t = 1e-4)]
+    /// relative step in each parameter (of the tangent, or of the differences). Default 1e-3: measured on case 4.4,
+    /// 1e-4 leaves the round-off of the contact Jacobian's own differences visible (4e-4 of the car body mass's
+    /// dV_c/dp) and 1e-2 the curvature (1e-4 of the axle half spacing's)
+    #[arg(long, default_value_t = 1e-3)]
     pub rel_step: f64,
+    /// how dA/dp is taken: `generated` (the generated parameter derivatives with the equilibrium's implicit-function
+    /// derivative; differences only through the runtime's element and contact laws) or `differences` (the whole
+    /// linearisation rebuilt at each stepped value: the independent check)
+    #[arg(long, default_value = "generated")]
+    pub derivatives: threepiece::study::sensitivity::Derivatives,
     #[command(flatten)]
     pub linear: LinearArgs,
 }

@@ -494,6 +494,7 @@ fn sensitivity(a: &SensitivityArgs) -> Result<()> {
             .as_deref()
             .map(|l| l.split(',').map(|n| n.trim().to_string()).collect()),
         rel_step: a.rel_step,
+        derivatives: a.derivatives,
     };
     let r = study::sensitivity::run(&sc, &opts)?;
     r.write(&a.out)?;
