@@ -120,6 +120,46 @@ pub fn hunt_run(
     }
 }
 
+/// The runs of the grid `speeds` (ascending) that decide its lowest hunting speed: the speeds are taken in
+/// ascending order by as many workers as the thread pool has, and none is started above a speed already found
+/// hunting. Returned in speed order: every speed up to and including the lowest hunting one (all of them if none
+/// hunts), so that speed and the stable one below it are those of the whole grid. A run above it that was already
+/// going when it was found (at most one per other worker) is left out, so that the result does not depend on the
+/// number of threads or their timing. Before, the whole grid ran: case 4.4's softer pair hunts from the fourth of
+/// ten speeds on, and the six runs above it, in flange contact, were the longest.
+pub fn grid_up_to_first_hunting(
+    speeds: &[f64],
+    run: impl Fn(f64) -> HuntRun + Sync,
+) -> Vec<HuntRun> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    let next = AtomicUsize::new(0);
+    // the lowest index found hunting
+    let first_hunting = AtomicUsize::new(usize::MAX);
+    let done: Mutex<Vec<(usize, HuntRun)>> = Mutex::new(Vec::new());
+    let workers = rayon::current_num_threads().clamp(1, speeds.len().max(1));
+    rayon::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|_| loop {
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                if i >= speeds.len() || i > first_hunting.load(Ordering::SeqCst) {
+                    break;
+                }
+                let r = run(speeds[i]);
+                if r.hunting {
+                    first_hunting.fetch_min(i, Ordering::SeqCst);
+                }
+                done.lock().unwrap_or_else(|e| e.into_inner()).push((i, r));
+            });
+        }
+    });
+    let last = first_hunting.into_inner();
+    let mut done = done.into_inner().unwrap_or_else(|e| e.into_inner());
+    done.retain(|(i, _)| *i <= last);
+    done.sort_by_key(|(i, _)| *i);
+    done.into_iter().map(|(_, r)| r).collect()
+}
+
 /// Result of a nonlinear critical-speed search for one friction pair.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct NonlinearCritical {
@@ -160,14 +200,28 @@ pub fn nonlinear_critical_speed(
             .collect();
         r
     };
-    let mut runs = run_all(&grid);
+    let mut runs = grid_up_to_first_hunting(&grid, |v| {
+        let r = hunt_run(sc, pair, v, table, opts);
+        if let Some(p) = progress {
+            p.inc(1);
+        }
+        r
+    });
+    if let Some(p) = progress {
+        // the grid speeds above the first hunting one are not run
+        p.set_length(
+            p.length()
+                .unwrap_or(0)
+                .saturating_sub((grid.len() - runs.len()) as u64),
+        );
+    }
     let mut out = NonlinearCritical {
         adapter_mu_static: pair.0,
         adapter_mu_kinetic: pair.1,
         critical_speed_m_s: None,
         highest_stable_m_s: None,
         mode_label: String::new(),
-        speeds_tried: grid.clone(),
+        speeds_tried: runs.iter().map(|r| r.speed_m_s).collect(),
         runs: Vec::new(),
         simulations: 0,
         wall_time_s: 0.0,
@@ -316,4 +370,59 @@ pub fn ramp_down(
         },
         hist,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    fn fake(v: f64, hunting: bool) -> HuntRun {
+        HuntRun {
+            speed_m_s: v,
+            hunting,
+            amplitude_end_mm: 0.0,
+            amplitude_before_mm: 0.0,
+            freq_hz: 0.0,
+            wall_time_s: 0.0,
+            steps: 0,
+            error: None,
+        }
+    }
+
+    /// The lowest hunting speed of the grid and every speed below it are returned, in order, and nothing else,
+    /// whatever the thread count; above it at most one speed per other worker is run (already going when it was
+    /// found). A grid that hunts at 3 and from 10 on (not monotonic) gives 3, as the whole grid would.
+    #[test]
+    fn grid_stops_above_its_first_hunting_speed() {
+        let speeds: Vec<f64> = (0..20).map(|i| i as f64).collect();
+        for hunts in [
+            (|v: f64| v >= 7.5) as fn(f64) -> bool,
+            |v: f64| v == 3.0 || v >= 10.0,
+            |_| false,
+            |_| true,
+        ] {
+            let calls = AtomicUsize::new(0);
+            let runs = grid_up_to_first_hunting(&speeds, |v| {
+                calls.fetch_add(1, Ordering::SeqCst);
+                fake(v, hunts(v))
+            });
+            let whole: Vec<HuntRun> = speeds.iter().map(|&v| fake(v, hunts(v))).collect();
+            let first = |r: &[HuntRun]| r.iter().position(|r| r.hunting).map(|k| r[k].speed_m_s);
+            assert_eq!(first(&runs), first(&whole));
+            let k = whole
+                .iter()
+                .position(|r| r.hunting)
+                .unwrap_or(speeds.len() - 1);
+            // every speed up to the first hunting one, in order
+            for (i, r) in runs.iter().take(k + 1).enumerate() {
+                assert_eq!(r.speed_m_s, speeds[i]);
+            }
+            assert!(runs.windows(2).all(|w| w[0].speed_m_s < w[1].speed_m_s));
+            assert_eq!(runs.len(), k + 1);
+            let extra = rayon::current_num_threads().saturating_sub(1);
+            let n = calls.load(Ordering::SeqCst);
+            assert!(n <= (k + 1 + extra).min(speeds.len()), "{n} runs");
+        }
+    }
 }
