@@ -33,10 +33,36 @@ pub fn install() -> std::io::Result<()> {
     Ok(())
 }
 
-/// Whether an interruption was asked for (a signal arrived).
+/// Whether an interruption was asked for: a signal arrived, or the computation running on this thread was
+/// cancelled ([`run_cancellable`]).
 #[inline]
 pub fn requested() -> bool {
-    REQUESTED.load(Ordering::Relaxed)
+    REQUESTED.load(Ordering::Relaxed) || cancelled()
+}
+
+/// Whether the computation running on this thread was cancelled ([`run_cancellable`]).
+#[inline]
+pub fn cancelled() -> bool {
+    CANCEL.with(|c| {
+        c.borrow()
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+    })
+}
+
+thread_local! {
+    /// the cancellation flag of the computation running on this thread, if it has one
+    static CANCEL: std::cell::RefCell<Option<Arc<AtomicBool>>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Runs `f` on this thread so that setting `flag` stops it as a signal would (the integrator returns
+/// [`crate::integrate::IntegrationError::Interrupted`] at its next step), for one computation among several
+/// running in parallel whose result is no longer needed (a speed above the first hunting one of a search).
+pub fn run_cancellable<R>(flag: &Arc<AtomicBool>, f: impl FnOnce() -> R) -> R {
+    let before = CANCEL.with(|c| c.replace(Some(Arc::clone(flag))));
+    let r = f();
+    CANCEL.with(|c| *c.borrow_mut() = before);
+    r
 }
 
 /// The name of the signal that asked for the interruption, if a signal did.

@@ -131,8 +131,9 @@ pub struct Wagon {
     /// the fixed-model build (`generated/src/wagon/fixed_loaded`, the parameters folded into constants) is used
     /// for [`Wagon::forces`], [`Wagon::elements`] and [`Wagon::elements_jac`]: the parameters equal its values
     fixed: bool,
-    /// a step `dp` in parameter space taken to first order (see [`Wagon::set_param_tangent`])
-    tangent: Option<Box<[f64; N_PARAMS]>>,
+    /// a step `dp` in parameter space taken to first order (see [`Wagon::set_param_tangent`]), and whether the
+    /// fixed-model build was selected before it
+    tangent: Option<(Box<[f64; N_PARAMS]>, bool)>,
 }
 
 /// Whether [`Wagon::new`] may select the fixed-model build: yes unless the environment variable
@@ -175,13 +176,15 @@ impl Wagon {
                     *a += b;
                 }
                 self.mass_diag = mass_diagonal(&pd);
-                self.tangent = Some(Box::new(*d));
+                let was_fixed = self.tangent.as_ref().map_or(self.fixed, |t| t.1);
+                self.tangent = Some((Box::new(*d), was_fixed));
                 self.fixed = false;
             }
             None => {
                 self.mass_diag = mass_diagonal(&self.p);
-                self.tangent = None;
-                self.fixed = fixed_allowed() && gen::fixed_loaded::matches(&self.p[..]);
+                if let Some((_, was_fixed)) = self.tangent.take() {
+                    self.fixed = was_fixed;
+                }
             }
         }
     }
@@ -365,7 +368,7 @@ impl Wagon {
         } else {
             gen::forces::eval(q, qd, &track.0, &[speed], &self.p, f, &mut self.w_forces);
         }
-        if let Some(dp) = self.tangent.as_deref() {
+        if let Some(dp) = self.tangent.as_ref().map(|t| &*t.0) {
             self.forces_dp_sparse(q, qd, track, speed)
                 .mul_add(1.0, dp, f);
         }
@@ -402,7 +405,7 @@ impl Wagon {
             b,
             &mut self.w_forces_jac,
         );
-        if let Some(dp) = self.tangent.as_deref() {
+        if let Some(dp) = self.tangent.as_ref().map(|t| &*t.0) {
             // the directional derivatives have their parents' patterns (tests/param_derivatives.rs)
             use gen::forces_jac_dp as d;
             let (mut da, mut db) = ([0.0; d::DDF_DQ_NNZ], [0.0; d::DDF_DQD_NNZ]);
@@ -440,7 +443,7 @@ impl Wagon {
         } else {
             gen::elements::eval(q, qd, &track.0, &self.p, e, e_dot, &mut self.w_elements);
         }
-        if let Some(dp) = self.tangent.as_deref() {
+        if let Some(dp) = self.tangent.as_ref().map(|t| &*t.0) {
             // e_dot = G qd, so its change along dp is (dG/dp dp) qd
             self.elements_dp_sparse(q, track).mul_add(1.0, dp, e);
             self.elements_jac_dp(q, track, dp).mul_add(1.0, qd, e_dot);
@@ -460,7 +463,7 @@ impl Wagon {
         } else {
             j::eval(q, &track.0, &self.p, a, &mut self.w_elements_jac);
         }
-        if let Some(dp) = self.tangent.as_deref() {
+        if let Some(dp) = self.tangent.as_ref().map(|t| &*t.0) {
             let d = self.elements_jac_dp(q, track, dp);
             for (x, y) in g.values.iter_mut().zip(&d.values) {
                 *x += y;

@@ -340,9 +340,8 @@ fn sensitivity_cli_keeps_its_contract() {
 
 /// The equilibrium's implicit-function derivative `dq0/dp` (`WagonLinear::equilibrium_tangent`, from the generated
 /// `forces_dp`, `elements_dp`, `elements_jac_dp` and `elements_jac_t_dq`) against central differences of the
-/// equilibrium itself, found again by Newton with the parameter 1e-4 up and down, for every vehicle parameter.
-/// (The whole wagon's rolling forward, which nothing holds in statics, is left out of both: it carries no
-/// displacement of the springs.)
+/// equilibrium itself, found again by Newton with the parameter 1e-4 up and down, for every vehicle parameter, in
+/// every coordinate (the whole wagon's rolling forward, which nothing holds in statics, has no part in either).
 #[test]
 fn equilibrium_derivative_matches_differences_of_the_equilibrium() {
     let (sc, opts) = wagon_options(&[], None);
@@ -361,21 +360,30 @@ fn equilibrium_derivative_matches_differences_of_the_equilibrium() {
             s2.params.set(info.name, x).ok()?;
             Some(build(&s2).x0)
         };
-        let (Some(up), Some(down)) = (at(p + h), at(p - h)) else {
-            continue;
+        // central differences, forward where the parameter's constraint refuses the step below (a damping of 0)
+        let Some(up) = at(p + h) else {
+            panic!(
+                "{}: the equilibrium at {p} + {h} could not be found",
+                info.name
+            );
         };
-        // compare the displacements that load the springs: every coordinate but the wheelsets' pitch (spin) and
-        // the longitudinal ones, which the rolling mode moves
+        let (down, h) = match at(p - h) {
+            Some(d) => (d, h),
+            None => {
+                assert!(
+                    sc.params.clone().set(info.name, p - h).is_err(),
+                    "{}: no equilibrium at {p} - {h}",
+                    info.name
+                );
+                (w.x0.clone(), 0.5 * h)
+            }
+        };
         let scale = (0..66)
             .map(|i| dq0[(i, k)].abs())
             .fold(0.0f64, f64::max)
             .max(1e-12);
         let mut err = 0.0f64;
         for i in 0..66 {
-            let (dof, body) = (i % 6, i / 6);
-            if dof == 0 || (body >= 7 && dof == 4) {
-                continue;
-            }
             let fd = (up[i] - down[i]) / (2.0 * h);
             err = err.max((fd - dq0[(i, k)]).abs());
         }
@@ -397,18 +405,20 @@ fn equilibrium_derivative_matches_differences_of_the_equilibrium() {
 /// dA/dp from the generated derivatives (the tangent: `forces_dp`, `forces_jac_dp`, `elements_dp`,
 /// `elements_jac_dp`, with the equilibrium's implicit-function derivative) against the independent way, central
 /// differences of the whole linearisation rebuilt at each stepped value (equilibrium by Newton, contact
-/// linearisation at the new loads), for every one of the 53 vehicle parameters: the elasticities agree within
-/// 1e-4, and within 0.1 % where they exceed 1e-3. With one single element sliding, so that the tangent keeps
-/// the chosen element states.
+/// linearisation at the new loads), for every one of the 53 vehicle parameters: `d lambda/dp` normalised by the
+/// parameter and the eigenvalue, `|p / lambda| d lambda/dp`, agrees within 1e-5 plus 0.1 % of its size. One adapter (whose equivalent damper follows its normal force) and one wedge face slide besides
+/// the bearings, so that the tangent keeps the chosen element states and moves the dampers with the loads.
 #[test]
 fn generated_tangent_matches_rebuilt_differences_for_every_parameter() {
-    let (sc, mut opts) = wagon_options(&[], None);
+    // at 30 m/s (the least damped mode: with an adapter sliding the wagon is unstable at the search's 30 m/s)
+    let (sc, mut opts) = wagon_options(&[], Some(30.0));
     opts.params = None;
-    opts.choice.sliding_elements = vec!["wedge_1L_front".to_string()];
+    opts.choice.sliding_elements = vec!["adapter_1L".to_string(), "wedge_1L_front".to_string()];
     let g = sens::run(&sc, &opts).unwrap();
     opts.derivatives = sens::Derivatives::Differences;
     let d = sens::run(&sc, &opts).unwrap();
     assert_eq!(g.parameters.len(), 53);
+    let lam = nalgebra::Complex::new(g.eigenvalue_re_1_s, g.eigenvalue_im_1_s).norm();
     let mut n_generated = 0;
     for r in &g.parameters {
         let o = d
@@ -416,33 +426,51 @@ fn generated_tangent_matches_rebuilt_differences_for_every_parameter() {
             .iter()
             .find(|o| o.parameter == r.parameter)
             .unwrap();
-        if r.difference == "generated" {
+        if r.difference.starts_with("generated") {
             n_generated += 1;
         } else {
             assert_eq!(r.difference, "central", "{}", r.parameter);
         }
-        let diff = (r.elasticity - o.elasticity).abs();
+        let p = if r.value != 0.0 { r.value.abs() } else { 1.0 };
+        let norm = |re: f64, im: f64| nalgebra::Complex::new(re, im) * (p / lam);
+        let (a, b) = (
+            norm(r.dlambda_dp_re, r.dlambda_dp_im),
+            norm(o.dlambda_dp_re, o.dlambda_dp_im),
+        );
+        let diff = (a - b).norm();
         eprintln!(
-            "{}: elasticity {:+.6} ({}) against {:+.6} rebuilt",
-            r.parameter, r.elasticity, r.difference, o.elasticity
+            "{}: |p/lambda| d lambda/dp {a:.6e} ({}) against {b:.6e} rebuilt; elasticity {:+.6} / {:+.6}",
+            r.parameter, r.difference, r.elasticity, o.elasticity
         );
-        assert!(
-            diff < 1e-4,
-            "{}: {} vs {}",
-            r.parameter,
-            r.elasticity,
-            o.elasticity
-        );
-        if o.elasticity.abs() > 1e-3 {
-            assert!(
-                diff < 1e-3 * o.elasticity.abs(),
-                "{}: {} vs {}",
-                r.parameter,
-                r.elasticity,
-                o.elasticity
-            );
-        }
+        assert!(diff < 1e-5 + 1e-3 * b.norm(), "{}: {a} vs {b}", r.parameter);
     }
     // all but the two parameters that the runtime's contact reads itself come from the generated derivatives
     assert_eq!(n_generated, 51);
+}
+
+/// The tangent leaves the linearisation as it was: the state matrix after `matrix_tangent` equals the one before,
+/// bit for bit, and `place_at` at the equilibrium gives back the linearisation's state.
+#[test]
+fn the_tangent_leaves_the_linearisation_as_it_was() {
+    let (sc, opts) = wagon_options(&[], None);
+    let mut w = linear::build(
+        linear::inputs(&sc, &opts.choice).unwrap(),
+        &opts.choice,
+        None,
+    )
+    .unwrap();
+    let before = w.matrix(40.0).unwrap();
+    let dq0 = w.equilibrium_tangent().unwrap();
+    let k = 0;
+    let mut dp = [0.0; 53];
+    dp[k] = 1e-3 * sc.params.values[k].abs().max(1.0);
+    let dq: [f64; 66] = std::array::from_fn(|i| dp[k] * dq0[(i, k)]);
+    let t = w.matrix_tangent(40.0, &dp, &dq).unwrap();
+    assert!(t != before, "the tangent point moves the matrix");
+    assert!(w.matrix(40.0).unwrap() == before);
+    let q0: [f64; 66] = std::array::from_fn(|i| w.x0[i]);
+    let x0 = w.x0.clone();
+    assert!(w.sys.place_at(&q0).unwrap() == x0);
+    // a curving linearisation has no tangent, and a speed below the linearisation's floor is refused
+    assert!(w.matrix_tangent(0.0, &dp, &dq).is_err());
 }

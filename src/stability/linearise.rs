@@ -374,27 +374,50 @@ impl WagonLinear {
                 rp[(i, c)] -= v;
             }
         }
-        let svd = rq.svd(true, true);
+        let failed = |why: &'static str| StabilityError::Derivative {
+            what: "the equilibrium's derivative in the parameters",
+            why,
+        };
+        if !(rq.iter().all(|v| v.is_finite()) && rp.iter().all(|v| v.is_finite())) {
+            return Err(failed(
+                "the equilibrium's Jacobian or its parameter derivative is not finite at the equilibrium",
+            ));
+        }
+        let svd = rq.try_svd(true, true, f64::EPSILON, 10_000).ok_or(failed(
+            "the singular value decomposition of the equilibrium's Jacobian did not converge",
+        ))?;
         let tol = 1e-10 * svd.singular_values.max();
         svd.solve(&(-rp), tol)
-            .map_err(|_| StabilityError::Derivative {
-                what: "the equilibrium's derivative in the parameters",
-                why: "the singular value decomposition of the equilibrium's Jacobian did not converge",
-            })
+            .map_err(|_| failed("the singular value decomposition has no singular vectors"))
     }
 
     /// The state matrix at `speed` about the tangent point `(q0 + dq, p + dp)`: the generated terms with the
     /// parameters stepped by `dp` to first order ([`System::set_param_tangent`]), the wheels' static loads, the
     /// wheelsets' references and the friction anchors taken at `q0 + dq` ([`System::place_at`]), and the linear
     /// elements at the element loads there. The central difference of this over `(dq, dp)` and `(-dq, -dp)` with
-    /// `dq = (dq0/dp) dp` is the total derivative of A along dp: exact in the generated terms, a difference through
-    /// the runtime's element and contact laws. The linearisation is left as it was.
+    /// `dq = (dq0/dp) dp` is the total derivative of A along dp, to O(|dp|^2): the generated terms by their exact
+    /// first-order change, the runtime's element and contact laws by a difference. Afterwards the parameters,
+    /// static loads, references and anchors are those of the linearisation again (later matrices are unchanged;
+    /// `sys.observed` holds the last point's quantities). Only about the straight equilibrium.
     pub fn matrix_tangent(
         &mut self,
         speed: f64,
         dp: &[f64; crate::layout::N_PARAMS],
         dq: &[f64; N_DOF],
     ) -> Result<DMatrix<f64>, StabilityError> {
+        if !self.straight {
+            return Err(StabilityError::Derivative {
+                what: "the state matrix's parameter tangent",
+                why: "only about the static equilibrium on straight track (a steady curving state is found by a \
+                      run, not from a residual)",
+            });
+        }
+        if !(speed.is_finite() && speed >= MIN_SPEED) {
+            return Err(StabilityError::Speed {
+                speed,
+                min: MIN_SPEED,
+            });
+        }
         let q: [f64; N_DOF] = std::array::from_fn(|i| self.x0[i] + dq[i]);
         self.sys.set_param_tangent(Some(dp));
         let r = self.matrix_at_point(speed, &q);

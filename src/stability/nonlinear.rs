@@ -91,23 +91,32 @@ pub fn hunt_run(
     let (hist, summary, error) = outcome(res);
     let error = error.map(|e| e.to_string());
     let (hunting, a_end, a_before, f) = judge(&hist, sc);
-    log::info!(
-        "{} {}/{} at {speed:.3} m/s: {} (amplitude {:.2} mm, before {:.2} mm, {f:.2} Hz){}",
-        sc.case,
-        pair.0,
-        pair.1,
-        if hunting || error.is_some() {
-            "hunting"
-        } else {
-            "stable"
-        },
-        1e3 * a_end,
-        1e3 * a_before,
-        error
-            .as_ref()
-            .map(|e| format!("; run failed: {e}"))
-            .unwrap_or_default()
-    );
+    if crate::interrupt::cancelled() {
+        log::debug!(
+            "{} {}/{} at {speed:.3} m/s: stopped, a lower speed of the grid hunts",
+            sc.case,
+            pair.0,
+            pair.1
+        );
+    } else {
+        log::info!(
+            "{} {}/{} at {speed:.3} m/s: {} (amplitude {:.2} mm, before {:.2} mm, {f:.2} Hz){}",
+            sc.case,
+            pair.0,
+            pair.1,
+            if hunting || error.is_some() {
+                "hunting"
+            } else {
+                "stable"
+            },
+            1e3 * a_end,
+            1e3 * a_before,
+            error
+                .as_ref()
+                .map(|e| format!("; run failed: {e}"))
+                .unwrap_or_default()
+        );
+    }
     HuntRun {
         speed_m_s: speed,
         hunting: hunting || error.is_some(),
@@ -124,19 +133,25 @@ pub fn hunt_run(
 /// ascending order by as many workers as the thread pool has, and none is started above a speed already found
 /// hunting. Returned in speed order: every speed up to and including the lowest hunting one (all of them if none
 /// hunts), so that speed and the stable one below it are those of the whole grid. A run above it that was already
-/// going when it was found (at most one per other worker) is left out, so that the result does not depend on the
-/// number of threads or their timing. Before, the whole grid ran: case 4.4's softer pair hunts from the fourth of
+/// going when it was found (at most one per other worker) is stopped at its next step
+/// ([`crate::interrupt::run_cancellable`]) and left out, so that the result does not depend on the number of
+/// threads or their timing. Before, the whole grid ran: case 4.4's softer pair hunts from the fourth of
 /// ten speeds on, and the six runs above it, in flange contact, were the longest.
 pub fn grid_up_to_first_hunting(
     speeds: &[f64],
     run: impl Fn(f64) -> HuntRun + Sync,
 ) -> Vec<HuntRun> {
-    use std::sync::atomic::{AtomicUsize, Ordering};
-    use std::sync::Mutex;
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    use std::sync::{Arc, Mutex};
     let next = AtomicUsize::new(0);
     // the lowest index found hunting
     let first_hunting = AtomicUsize::new(usize::MAX);
     let done: Mutex<Vec<(usize, HuntRun)>> = Mutex::new(Vec::new());
+    // the runs going, with their cancellation flags
+    let going: Mutex<Vec<(usize, Arc<AtomicBool>)>> = Mutex::new(Vec::new());
+    let lock = |m: &Mutex<Vec<(usize, Arc<AtomicBool>)>>| {
+        m.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    };
     let workers = rayon::current_num_threads().clamp(1, speeds.len().max(1));
     rayon::scope(|s| {
         for _ in 0..workers {
@@ -145,9 +160,20 @@ pub fn grid_up_to_first_hunting(
                 if i >= speeds.len() || i > first_hunting.load(Ordering::SeqCst) {
                     break;
                 }
-                let r = run(speeds[i]);
+                let flag = Arc::new(AtomicBool::new(false));
+                going
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push((i, Arc::clone(&flag)));
+                let r = crate::interrupt::run_cancellable(&flag, || run(speeds[i]));
                 if r.hunting {
-                    first_hunting.fetch_min(i, Ordering::SeqCst);
+                    let k = first_hunting.fetch_min(i, Ordering::SeqCst).min(i);
+                    // the runs above it are not needed: stop them at their next step
+                    for (j, f) in lock(&going) {
+                        if j > k {
+                            f.store(true, Ordering::SeqCst);
+                        }
+                    }
                 }
                 done.lock().unwrap_or_else(|e| e.into_inner()).push((i, r));
             });

@@ -93,8 +93,9 @@ pub struct ParameterRow {
     /// d lambda/dp (1/s per unit)
     pub dlambda_dp_re: f64,
     pub dlambda_dp_im: f64,
-    /// the step (in the parameter's unit) and how dA/dp was taken: `generated` (the tangent of the generated
-    /// derivatives), `central`, `forward`, `backward` (differences of the rebuilt linearisation), or why there is
+    /// the step (in the parameter's unit) and how dA/dp was taken: `generated` (the central tangent of the
+    /// generated derivatives; `generated forward` or `generated backward` where the parameter's constraint refuses
+    /// the other side), `central`, `forward`, `backward` (differences of the rebuilt linearisation), or why there is
     /// none (the derivatives are then NaN)
     pub step: f64,
     pub difference: String,
@@ -270,11 +271,25 @@ pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport
         Derivatives::Generated => Some(w.equilibrium_tangent()?),
         Derivatives::Differences => None,
     };
-    // one linearisation per worker for the tangent matrices (they leave it as it was)
-    let worker = || -> Option<WagonLinear> {
-        let cfg = linear::inputs(sc, &opts.choice).ok()?;
-        linear::build(cfg, &opts.choice, None).ok()
+    // the gapped side bearer refuses a spring or a preload (System::new): those two are rebuilt, to be refused
+    let gapped = matches!(
+        sc.friction.side_bearer.kind,
+        crate::friction::SideBearerKind::Gapped { .. }
+    );
+    let rebuilt_only = |name: &str| {
+        RUNTIME_PARAMS.contains(&name)
+            || (gapped && ["side_bearer.kz", "side_bearer.preload"].contains(&name))
     };
+    // one linearisation per worker for the tangent matrices (each leaves it as it was); None: not needed
+    let worker = || -> Option<Result<WagonLinear, String>> {
+        dq0.as_ref()?;
+        Some(
+            linear::inputs(sc, &opts.choice)
+                .and_then(|cfg| linear::build(cfg, &opts.choice, None))
+                .map_err(|e| crate::error_chain(&e)),
+        )
+    };
+    let nan = || DMatrix::from_element(a.nrows(), a.ncols(), f64::NAN);
     let rows: Vec<ParameterRow> = names
         .par_iter()
         .map_init(worker, |wl, &name| {
@@ -296,37 +311,45 @@ pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport
                 };
                 build().map_err(|e| crate::error_chain(&e))
             };
-            let tangent = match (&dq0, RUNTIME_PARAMS.contains(&name)) {
+            let tangent = match (&dq0, rebuilt_only(name)) {
                 (Some(dq0), false) => {
                     let k = PARAMS
                         .iter()
                         .position(|i| i.name == name)
                         .expect("a known name");
                     Some(match wl.as_mut() {
-                        Some(wl) => {
-                            let mut dp = [0.0; crate::layout::N_PARAMS];
-                            dp[k] = h;
-                            let dq: [f64; N_DOF] = std::array::from_fn(|i| h * dq0[(i, k)]);
-                            let minus = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| -x).collect() };
-                            let (dpm, dqm) = (minus(&dp), minus(&dq));
-                            let up = wl.matrix_tangent(speed, &dp, &dq);
-                            let down = wl.matrix_tangent(
-                                speed,
-                                dpm.as_slice().try_into().expect("53 parameters"),
-                                dqm.as_slice().try_into().expect("66 coordinates"),
-                            );
-                            match (up, down) {
-                                (Ok(u), Ok(d)) => ((u - d) / (2.0 * h), "generated".to_string()),
-                                (Err(e), _) | (_, Err(e)) => (
-                                    DMatrix::from_element(a.nrows(), a.ncols(), f64::NAN),
-                                    format!("none: {}", crate::error_chain(&e)),
-                                ),
+                        Some(Ok(wl)) => {
+                            // the tangent at s times the step (s = 1, 0, -1)
+                            let mut at = |s: f64| {
+                                let mut dp = [0.0; crate::layout::N_PARAMS];
+                                dp[k] = s * h;
+                                let dq: [f64; N_DOF] = std::array::from_fn(|i| s * h * dq0[(i, k)]);
+                                wl.matrix_tangent(speed, &dp, &dq)
+                                    .map_err(|e| crate::error_chain(&e))
+                            };
+                            // one-sided where the parameter's constraint refuses a step, as the rebuilt differences
+                            let allowed = |x: f64| sc.params.clone().set(name, x).is_ok();
+                            let r = match (allowed(value + h), allowed(value - h)) {
+                                (true, true) => at(1.0)
+                                    .and_then(|u| Ok((u - at(-1.0)?) / (2.0 * h)))
+                                    .map(|d| (d, "generated")),
+                                (true, false) => at(1.0)
+                                    .and_then(|u| Ok((u - at(0.0)?) / h))
+                                    .map(|d| (d, "generated forward")),
+                                (false, true) => at(0.0)
+                                    .and_then(|u| Ok((u - at(-1.0)?) / h))
+                                    .map(|d| (d, "generated backward")),
+                                (false, false) => {
+                                    Err("the constraint refuses a step either way".to_string())
+                                }
+                            };
+                            match r {
+                                Ok((d, kind)) => (d, kind.to_string()),
+                                Err(e) => (nan(), format!("none: {e}")),
                             }
                         }
-                        None => (
-                            DMatrix::from_element(a.nrows(), a.ncols(), f64::NAN),
-                            "none: the linearisation could not be built again".to_string(),
-                        ),
+                        Some(Err(e)) => (nan(), format!("none: {e}")),
+                        None => (nan(), "none: no linearisation for the tangent".to_string()),
                     })
                 }
                 _ => None,
@@ -338,10 +361,7 @@ pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport
                     (Ok(up), Ok(down)) => ((up - down) / (2.0 * h), "central".to_string()),
                     (Ok(up), Err(_)) => ((up - &a) / h, "forward".into()),
                     (Err(_), Ok(down)) => ((&a - down) / h, "backward".into()),
-                    (Err(e), Err(_)) => (
-                        DMatrix::from_element(a.nrows(), a.ncols(), f64::NAN),
-                        format!("none: {e}"),
-                    ),
+                    (Err(e), Err(_)) => (nan(), format!("none: {e}")),
                 }
             };
             let dl: Complex<f64> = pair.derivative(&da);
