@@ -542,3 +542,42 @@ fn the_small_lu_solves_and_pivots() {
     lu.factorise();
     assert!(!lu.solve_mut(&mut [1.0, 1.0]));
 }
+
+/// A cancellation flag (`interrupt::run_cancellable`) stops an integration on its thread at the next step, as a
+/// signal would, keeping the state reached; the same integration on another thread, or without the flag set,
+/// runs to the end.
+#[test]
+fn a_cancelled_integration_stops_at_its_next_step() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let run = |flag: &Arc<AtomicBool>, set_after: Option<f64>| {
+        let mut p = Oscillator {
+            zeta: 0.05,
+            omega: 10.0,
+            jac: Jac::Exact,
+        };
+        let mut x = vec![1.0, 0.0];
+        let mut ros = Ros2::new(Options::default());
+        let f = Arc::clone(flag);
+        threepiece::interrupt::run_cancellable(flag, || {
+            ros.integrate(&mut p, &mut x, 0.0, 5.0, 0.01, |t, _, _| {
+                if set_after.is_some_and(|ts| t >= ts) {
+                    f.store(true, Ordering::SeqCst);
+                }
+            })
+        })
+        .map(|_| ros.time())
+        .map_err(|e| (e.to_string(), ros.time()))
+    };
+    let flag = Arc::new(AtomicBool::new(false));
+    assert!((run(&flag, None).unwrap() - 5.0).abs() < 1e-9);
+    let stopped = run(&Arc::new(AtomicBool::new(false)), Some(1.0)).unwrap_err();
+    assert!(stopped.0.contains("interrupted"), "{}", stopped.0);
+    assert!(
+        stopped.1 >= 1.0 && stopped.1 < 1.1,
+        "stopped at t = {}",
+        stopped.1
+    );
+    // the flag belongs to the thread that runs the computation: outside it, nothing is asked for
+    assert!(!threepiece::interrupt::requested());
+}

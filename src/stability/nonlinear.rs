@@ -14,7 +14,6 @@ use crate::integrate::Options;
 use crate::scenario::Scenario;
 use crate::simulate::{outcome, run_variant_at, History};
 use crate::system::Ramp;
-use rayon::prelude::*;
 
 /// One simulation of the search.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -139,7 +138,7 @@ pub fn hunt_run(
 /// ten speeds on, and the six runs above it, in flange contact, were the longest.
 pub fn grid_up_to_first_hunting(
     speeds: &[f64],
-    run: impl Fn(f64) -> HuntRun + Sync,
+    run: &(impl Fn(f64) -> HuntRun + Sync),
 ) -> Vec<HuntRun> {
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
     use std::sync::{Arc, Mutex};
@@ -213,26 +212,14 @@ pub fn nonlinear_critical_speed(
     let start = std::time::Instant::now();
     let st = sc.stability;
     let grid = super::speed_grid(st.v_min, st.v_max, st.v_step);
-    let run_all = |speeds: &[f64]| -> Vec<HuntRun> {
-        let r: Vec<HuntRun> = speeds
-            .par_iter()
-            .map(|&v| {
-                let r = hunt_run(sc, pair, v, table, opts);
-                if let Some(p) = progress {
-                    p.inc(1);
-                }
-                r
-            })
-            .collect();
-        r
-    };
-    let mut runs = grid_up_to_first_hunting(&grid, |v| {
+    let run_one = |v: f64| {
         let r = hunt_run(sc, pair, v, table, opts);
         if let Some(p) = progress {
             p.inc(1);
         }
         r
-    });
+    };
+    let mut runs = grid_up_to_first_hunting(&grid, &run_one);
     if let Some(p) = progress {
         // the grid speeds above the first hunting one are not run
         p.set_length(
@@ -272,7 +259,15 @@ pub fn nonlinear_critical_speed(
                 if let Some(p) = progress {
                     p.inc_length(pts.len() as u64);
                 }
-                let rs = run_all(&pts);
+                // as the grid: the points above the first hunting one do not move the bracket
+                let rs = grid_up_to_first_hunting(&pts, &run_one);
+                if let Some(p) = progress {
+                    p.set_length(
+                        p.length()
+                            .unwrap_or(0)
+                            .saturating_sub((pts.len() - rs.len()) as u64),
+                    );
+                }
                 // the new bracket: the first hunting point and the stable point below it
                 let first = rs.iter().position(|r| r.hunting);
                 match first {
@@ -283,7 +278,7 @@ pub fn nonlinear_critical_speed(
                     }
                     None => l = rs[rs.len() - 1].speed_m_s,
                 }
-                out.speeds_tried.extend(pts);
+                out.speeds_tried.extend(rs.iter().map(|r| r.speed_m_s));
                 runs.extend(rs);
             }
             lo = Some(l);
@@ -429,7 +424,7 @@ mod tests {
             |_| true,
         ] {
             let calls = AtomicUsize::new(0);
-            let runs = grid_up_to_first_hunting(&speeds, |v| {
+            let runs = grid_up_to_first_hunting(&speeds, &|v| {
                 calls.fetch_add(1, Ordering::SeqCst);
                 fake(v, hunts(v))
             });

@@ -78,9 +78,22 @@ pub fn critical_speed(
     let st = sc.stability;
     let n_grid = crate::stability::speed_grid(st.v_min, st.v_max, st.v_step).len();
     let mut pairs = Vec::new();
-    for &pair in &sc.adapter_pairs {
-        let pb = progress(n_grid, pair);
-        let r = nonlinear::nonlinear_critical_speed(sc, pair, &table, &opts, Some(&pb));
+    use rayon::prelude::*;
+    // the pairs' searches at the same time (each one's runs as when alone, so the results are the same): a search's
+    // rounds wait for their longest run, and the other pair's runs fill the cores meanwhile. Measured on case 4.4
+    // (2 cores, 3 interleaved rounds): 5.3 s against 6.5-6.9 s one pair after the other
+    let bars: Vec<indicatif::ProgressBar> = sc
+        .adapter_pairs
+        .iter()
+        .map(|&pair| progress(n_grid, pair))
+        .collect();
+    let searched: Vec<_> = sc
+        .adapter_pairs
+        .par_iter()
+        .zip(bars.par_iter())
+        .map(|(&pair, pb)| nonlinear::nonlinear_critical_speed(sc, pair, &table, &opts, Some(pb)))
+        .collect();
+    for ((&pair, r), pb) in sc.adapter_pairs.iter().zip(searched).zip(bars) {
         pb.finish_and_clear();
         // runs stopped by a signal look like failed runs: no verdict from them
         super::check_interrupt(&sc.case)?;

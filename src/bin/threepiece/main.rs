@@ -267,15 +267,17 @@ fn critical_speed(a: &CriticalArgs) -> Result<()> {
         (Method::Nonlinear, _) => {
             st.v_step = a.v_step.unwrap_or(st.v_step);
             st.tolerance = a.tol.unwrap_or(st.tolerance);
+            // the pairs are searched at the same time: one bar each
+            let bars = indicatif::MultiProgress::new();
             let report = study::nonlinear::critical_speed(&sc, a.ramp, &a.out, |n, pair| {
-                progress_bar(
+                bars.add(progress_bar(
                     n as u64,
                     "simulations",
                     format!(
                         "case {} adapters {}/{}: nonlinear critical speed",
                         sc.case, pair.0, pair.1
                     ),
-                )
+                ))
             })?;
             report.write(&a.out)?;
         }
