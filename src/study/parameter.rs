@@ -43,18 +43,37 @@ pub fn run(
             expected: "at least one entry".into(),
         });
     }
+    use rayon::prelude::*;
     let opts = super::nonlinear::options(base);
-    let mut results = Vec::new();
+    let mut cases = Vec::new();
     for vehicle in vehicles {
         let mut sc = base.clone();
         sc.params = Params::builtin_or_file(vehicle)?;
         let table = crate::simulate::scenario_table(&sc)?;
-        for &pair in pairs {
-            let r = nonlinear::nonlinear_critical_speed(&sc, pair, &table, &opts, None);
-            super::check_interrupt(&sc.case)?;
+        cases.push((vehicle, sc, table));
+    }
+    // every search at the same time (each one's runs as when alone, so the results are the same): the searches'
+    // rounds wait for their longest run, and the other searches' runs fill the cores meanwhile
+    let jobs: Vec<(usize, (f64, f64))> = (0..cases.len())
+        .flat_map(|c| pairs.iter().map(move |&p| (c, p)))
+        .collect();
+    let found: Vec<NonlinearCritical> = jobs
+        .par_iter()
+        .map(|&(c, pair)| {
+            let (_, sc, table) = &cases[c];
+            let r = nonlinear::nonlinear_critical_speed(sc, pair, table, &opts, None);
             if let Some(pb) = progress {
                 pb.inc(1);
             }
+            r
+        })
+        .collect();
+    super::check_interrupt(&base.case)?;
+    let mut results = Vec::new();
+    let mut found = found.into_iter();
+    for (vehicle, _, _) in &cases {
+        for &pair in pairs {
+            let r = found.next().expect("one search per vehicle and pair");
             log::info!(
                 "{vehicle} {}/{}: nonlinear critical speed {} ({} simulations)",
                 pair.0,
@@ -64,7 +83,7 @@ pub fn run(
             );
             results.push(StudyRow {
                 critical: r,
-                vehicle: vehicle.clone(),
+                vehicle: vehicle.to_string(),
             });
         }
     }
