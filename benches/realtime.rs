@@ -4,7 +4,7 @@
 //! integrator's counts, and the accuracy against runs at 10 times (first 200 m) and 100 times (first 40 m)
 //! tighter tolerances (largest differences of the leading wheelset's lateral displacement, an adapter force and a
 //! wheel load). Baseline in the same
-//! run: the cost of one right-hand side evaluation, so that machines can be compared.
+//! run: the cost of one right-hand side evaluation and of one Jacobian, so that machines can be compared.
 
 use std::time::Instant;
 use threepiece::integrate::Options;
@@ -57,6 +57,17 @@ fn main() {
     println!(
         "baseline_rhs_us,{:.3}",
         t.elapsed().as_secs_f64() * 1e6 / n as f64
+    );
+    // and one Jacobian there
+    let mut jac = nalgebra::DMatrix::zeros(N_X, N_X);
+    let t = Instant::now();
+    let nj = 2_000;
+    for k in 0..nj {
+        sys.jacobian(1e-6 * k as f64, &x, &mut jac).unwrap();
+    }
+    println!(
+        "baseline_jacobian_us,{:.3}",
+        t.elapsed().as_secs_f64() * 1e6 / nj as f64
     );
     let opts = Options::default();
     let mut walls = Vec::new();

@@ -882,7 +882,7 @@ impl System {
         x: &[f64],
         jac: &mut DMatrix<f64>,
     ) -> Result<(), SystemError> {
-        jac.fill(0.0);
+        jac.as_mut_slice().fill(0.0);
         let q: [f64; N_DOF] = x[..N_DOF].try_into().unwrap();
         let qd: [f64; N_DOF] = x[N_DOF..2 * N_DOF].try_into().unwrap();
         let ti = self.track_inputs(t);
@@ -908,7 +908,7 @@ impl System {
             .for_each(|r, c, v| jac[(N_DOF + r, N_DOF + c)] += v / m[r]);
         // dense copy of G for the element products (112 x 66), into a buffer kept between calls
         let mut gd = std::mem::take(&mut self.gd);
-        gd.fill(0.0);
+        gd.as_mut_slice().fill(0.0);
         self.g.for_each(|r, c, v| gd[(r, c)] = v);
         let fr = self.cfg.friction;
         for k in 0..8 {
