@@ -58,11 +58,20 @@ thread_local! {
 /// Runs `f` on this thread so that setting `flag` stops it as a signal would (the integrator returns
 /// [`crate::integrate::IntegrationError::Interrupted`] at its next step), for one computation among several
 /// running in parallel whose result is no longer needed (a speed above the first hunting one of a search).
+///
+/// The flag belongs to the thread: `f` must not hand its work to other threads (the integrator does not). The
+/// flag before is restored afterwards, also when `f` panics.
 pub fn run_cancellable<R>(flag: &Arc<AtomicBool>, f: impl FnOnce() -> R) -> R {
-    let before = CANCEL.with(|c| c.replace(Some(Arc::clone(flag))));
-    let r = f();
-    CANCEL.with(|c| *c.borrow_mut() = before);
-    r
+    /// puts the thread's flag back when dropped
+    struct Restore(Option<Arc<AtomicBool>>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            let before = self.0.take();
+            CANCEL.with(|c| *c.borrow_mut() = before);
+        }
+    }
+    let _restore = Restore(CANCEL.with(|c| c.replace(Some(Arc::clone(flag)))));
+    f()
 }
 
 /// The name of the signal that asked for the interruption, if a signal did.

@@ -131,15 +131,15 @@ pub fn hunt_run(
 /// The runs of the grid `speeds` (ascending) that decide its lowest hunting speed: the speeds are taken in
 /// ascending order by as many workers as the thread pool has, and none is started above a speed already found
 /// hunting. Returned in speed order: every speed up to and including the lowest hunting one (all of them if none
-/// hunts), so that speed and the stable one below it are those of the whole grid. A run above it that was already
-/// going when it was found (at most one per other worker) is stopped at its next step
-/// ([`crate::interrupt::run_cancellable`]) and left out, so that the result does not depend on the number of
-/// threads or their timing. Before, the whole grid ran: case 4.4's softer pair hunts from the fourth of
+/// hunts), so that speed and the stable one below it are those of the whole grid. Runs above it that other workers
+/// took while it was going are stopped at their next step when it is found ([`crate::interrupt::run_cancellable`])
+/// and left out, so that the result does not depend on the number of threads or their timing. Also returns how
+/// many runs were started (for a progress bar: every started run ends). Before, the whole grid ran: case 4.4's softer pair hunts from the fourth of
 /// ten speeds on, and the six runs above it, in flange contact, were the longest.
 pub fn grid_up_to_first_hunting(
     speeds: &[f64],
     run: &(impl Fn(f64) -> HuntRun + Sync),
-) -> Vec<HuntRun> {
+) -> (Vec<HuntRun>, usize) {
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
     use std::sync::{Arc, Mutex};
     let next = AtomicUsize::new(0);
@@ -151,19 +151,26 @@ pub fn grid_up_to_first_hunting(
     let lock = |m: &Mutex<Vec<(usize, Arc<AtomicBool>)>>| {
         m.lock().unwrap_or_else(|e| e.into_inner()).clone()
     };
+    let started = AtomicUsize::new(0);
     let workers = rayon::current_num_threads().clamp(1, speeds.len().max(1));
     rayon::scope(|s| {
         for _ in 0..workers {
             s.spawn(|_| loop {
                 let i = next.fetch_add(1, Ordering::SeqCst);
-                if i >= speeds.len() || i > first_hunting.load(Ordering::SeqCst) {
+                if i >= speeds.len() {
                     break;
                 }
+                // registered before the check: a run found hunting meanwhile either sees this one among those
+                // going (and stops it) or this check sees its index
                 let flag = Arc::new(AtomicBool::new(false));
                 going
                     .lock()
                     .unwrap_or_else(|e| e.into_inner())
                     .push((i, Arc::clone(&flag)));
+                if i > first_hunting.load(Ordering::SeqCst) {
+                    break;
+                }
+                started.fetch_add(1, Ordering::SeqCst);
                 let r = crate::interrupt::run_cancellable(&flag, || run(speeds[i]));
                 if r.hunting {
                     let k = first_hunting.fetch_min(i, Ordering::SeqCst).min(i);
@@ -182,8 +189,15 @@ pub fn grid_up_to_first_hunting(
     let mut done = done.into_inner().unwrap_or_else(|e| e.into_inner());
     done.retain(|(i, _)| *i <= last);
     done.sort_by_key(|(i, _)| *i);
-    done.into_iter().map(|(_, r)| r).collect()
+    (
+        done.into_iter().map(|(_, r)| r).collect(),
+        started.into_inner(),
+    )
 }
+
+/// Interior points per round of the section search. Before, the thread count (up to 4), which made the refined
+/// critical speed depend on the machine; on 2 cores, as here and in CI, the same.
+const SECTION_POINTS: usize = 2;
 
 /// Result of a nonlinear critical-speed search for one friction pair.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -219,13 +233,13 @@ pub fn nonlinear_critical_speed(
         }
         r
     };
-    let mut runs = grid_up_to_first_hunting(&grid, &run_one);
+    let (mut runs, started) = grid_up_to_first_hunting(&grid, &run_one);
     if let Some(p) = progress {
         // the grid speeds above the first hunting one are not run
         p.set_length(
             p.length()
                 .unwrap_or(0)
-                .saturating_sub((grid.len() - runs.len()) as u64),
+                .saturating_sub((grid.len() - started) as u64),
         );
     }
     let mut out = NonlinearCritical {
@@ -247,7 +261,9 @@ pub fn nonlinear_critical_speed(
             None
         };
         if let Some(mut l) = lo {
-            let workers = rayon::current_num_threads().clamp(1, 4);
+            // a fixed number of points per round (the bracket shrinks 3 times), so that the result is the same on
+            // any number of cores (the grid's is)
+            let workers = SECTION_POINTS;
             while hi - l > st.tolerance {
                 let pts: Vec<f64> = (1..=workers)
                     .map(|i| l + (hi - l) * i as f64 / (workers + 1) as f64)
@@ -260,12 +276,12 @@ pub fn nonlinear_critical_speed(
                     p.inc_length(pts.len() as u64);
                 }
                 // as the grid: the points above the first hunting one do not move the bracket
-                let rs = grid_up_to_first_hunting(&pts, &run_one);
+                let (rs, started) = grid_up_to_first_hunting(&pts, &run_one);
                 if let Some(p) = progress {
                     p.set_length(
                         p.length()
                             .unwrap_or(0)
-                            .saturating_sub((pts.len() - rs.len()) as u64),
+                            .saturating_sub((pts.len() - started) as u64),
                     );
                 }
                 // the new bracket: the first hunting point and the stable point below it
@@ -412,8 +428,8 @@ mod tests {
     }
 
     /// The lowest hunting speed of the grid and every speed below it are returned, in order, and nothing else,
-    /// whatever the thread count; above it at most one speed per other worker is run (already going when it was
-    /// found). A grid that hunts at 3 and from 10 on (not monotonic) gives 3, as the whole grid would.
+    /// whatever the thread count and timing. A grid that hunts at 3 and from 10 on (not monotonic) gives 3, as the
+    /// whole grid would.
     #[test]
     fn grid_stops_above_its_first_hunting_speed() {
         let speeds: Vec<f64> = (0..20).map(|i| i as f64).collect();
@@ -424,7 +440,7 @@ mod tests {
             |_| true,
         ] {
             let calls = AtomicUsize::new(0);
-            let runs = grid_up_to_first_hunting(&speeds, &|v| {
+            let (runs, started) = grid_up_to_first_hunting(&speeds, &|v| {
                 calls.fetch_add(1, Ordering::SeqCst);
                 fake(v, hunts(v))
             });
@@ -441,9 +457,10 @@ mod tests {
             }
             assert!(runs.windows(2).all(|w| w[0].speed_m_s < w[1].speed_m_s));
             assert_eq!(runs.len(), k + 1);
-            let extra = rayon::current_num_threads().saturating_sub(1);
+            // every run started is counted (how many above k depends on timing)
             let n = calls.load(Ordering::SeqCst);
-            assert!(n <= (k + 1 + extra).min(speeds.len()), "{n} runs");
+            assert_eq!(n, started);
+            assert!(n > k);
         }
     }
 }
