@@ -319,6 +319,39 @@ fn sensitivity_cli_keeps_its_contract() {
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("`nest.kq`"));
+    // dA/dp by the rebuilt differences on request, each row saying how it was taken; an unknown way is refused
+    let o = bin()
+        .args(common)
+        .args([
+            "--derivatives",
+            "differences",
+            "--params",
+            "nest.ky,wheelset.wheel_radius",
+            "--out",
+        ])
+        .arg(d.join("diff"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("diff/sensitivity.json")).unwrap())
+            .unwrap();
+    let kinds: Vec<&str> = json["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["difference"].as_str().unwrap())
+        .collect();
+    assert_eq!(kinds, ["central", "central"]);
+    assert!(json["method"].as_str().unwrap().contains("found again"));
+    let o = bin()
+        .args(common)
+        .args(["--derivatives", "exact", "--out"])
+        .arg(d.join("bad2"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("generated` or `differences"));
     // no critical speed in the range: refused with the hint
     let o = bin()
         .args([
