@@ -114,8 +114,14 @@ impl Wedge {
     /// the slope slip regularisation.
     pub fn slope_stiffness(&self) -> f64 {
         let (sa, ca) = self.angle.sin_cos();
+        self.slope_stiffness_at(self.angle.tan(), sa, ca)
+    }
+
+    /// [`Wedge::slope_stiffness`] from the angle's tangent, sine and cosine (taken once per evaluation).
+    #[inline]
+    fn slope_stiffness_at(&self, ta: f64, sa: f64, ca: f64) -> f64 {
         let (ks, _) = self.law.stuck_stiffness_damping();
-        self.contact_stiffness * self.angle.tan() * sa + (self.spring_rate + ks) * ca
+        self.contact_stiffness * ta * sa + (self.spring_rate + ks) * ca
     }
 
     /// Evaluates a wedge with its own laws; `front` is true for a wedge at the front face of the bolster end. `x`, `xd`
@@ -173,7 +179,8 @@ impl Wedge {
         // dz_dot + w)
         let law_at = |w: f64| column_law(d_c, Vec2::new(xd[2], xd[3] + w), z, n_tot);
         let (sa, ca) = self.angle.sin_cos();
-        let f_s = self.spring_force() - self.spring_rate * u;
+        // the spring force in the design position, N_0 tan(angle) (`spring_force`), with the tangent taken above
+        let f_s = self.normal_force * ta - self.spring_rate * u;
         // slope friction and normal force on the wedge, with the column's vertical friction force on it (-f_z)
         let slope_forces = |fz: f64| {
             let p = f_s - fz;
@@ -190,7 +197,7 @@ impl Wedge {
                 0.0
             }
         };
-        let eta = self.slope_stiffness() * self.slope_relaxation_time;
+        let eta = self.slope_stiffness_at(ta, sa, ca) * self.slope_relaxation_time;
         let mut w = 0.0;
         let mut fr = law_at(0.0);
         let e0 = excess(fr.force[1]);
