@@ -168,6 +168,15 @@ pub struct Ramp {
     pub final_speed: f64,
 }
 
+/// The wagon on its track, split three ways:
+/// - the configuration and the run's options (`cfg`, `ramp`, `linear`), and the generated model with its
+///   parameters (`wagon`);
+/// - [`Model`]: the constants that [`System::new`] derives once (the contact, the layouts, the stations and the
+///   sparsity rows of G) and that the starting point fixes ([`System::place_at`]: the static loads and references);
+/// - [`Workspace`]: the buffers one evaluation writes, allocated once and reused (no evaluation allocates,
+///   `tests/no_alloc.rs`);
+///
+/// and `observed`, the outputs' quantities, which only [`System::rhs`] with `observe` computes: at output times.
 pub struct System {
     pub cfg: SystemConfig,
     /// when set, the speed falls along this ramp
@@ -175,6 +184,13 @@ pub struct System {
     /// when set, [`System::jacobian`] linearises the friction elements this way instead of evaluating their laws
     pub linear: Option<LinearElements>,
     wagon: Wagon,
+    model: Model,
+    ws: Workspace,
+    pub observed: Observed,
+}
+
+/// What the equations are, once built and placed (see [`System`]).
+struct Model {
     contact: WheelContact,
     layout: ElementLayout,
     stations: [f64; 11],
@@ -188,20 +204,22 @@ pub struct System {
     wedge_front: [bool; 8],
     b0: f64,
     r0: f64,
-    // buffers
-    f: [f64; N_DOF],
-    e: [f64; N_ELEMENTS],
-    e_dot: [f64; N_ELEMENTS],
-    g: Sparse,
     /// per row of G: (column, index into its values)
     g_rows: Vec<Vec<(usize, usize)>>,
     /// per adapter (0..8) and wedge (8..16) element: the columns where its rows of G are structurally nonzero
     fr_cols: Vec<Vec<usize>>,
+}
+
+/// The buffers of one evaluation (see [`System`]).
+struct Workspace {
+    f: [f64; N_DOF],
+    e: [f64; N_ELEMENTS],
+    e_dot: [f64; N_ELEMENTS],
+    g: Sparse,
     /// dense G for the Jacobian's element products
     gd: DMatrix<f64>,
     df_dq: Sparse,
     df_dqd: Sparse,
-    pub observed: Observed,
 }
 
 /// Adds one element's part of the Jacobian from its local derivatives `ej`: `-M^-1 G_f' dF` in the qd rows (forces
@@ -418,25 +436,29 @@ impl System {
             linear: None,
             ramp: None,
             wagon,
-            contact,
-            layout,
-            stations,
-            static_load: [0.0; 8],
-            eq_ref: [(0.0, 0.0); 4],
-            table_ref: (0.0, 0.0),
-            wheelset_body,
-            wedge_front,
-            b0,
-            r0,
-            f: [0.0; N_DOF],
-            e: [0.0; N_ELEMENTS],
-            e_dot: [0.0; N_ELEMENTS],
-            g,
-            g_rows,
-            fr_cols,
-            gd: DMatrix::zeros(N_ELEMENTS, N_DOF),
-            df_dq,
-            df_dqd,
+            model: Model {
+                contact,
+                layout,
+                stations,
+                static_load: [0.0; 8],
+                eq_ref: [(0.0, 0.0); 4],
+                table_ref: (0.0, 0.0),
+                wheelset_body,
+                wedge_front,
+                b0,
+                r0,
+                g_rows,
+                fr_cols,
+            },
+            ws: Workspace {
+                f: [0.0; N_DOF],
+                e: [0.0; N_ELEMENTS],
+                e_dot: [0.0; N_ELEMENTS],
+                g,
+                gd: DMatrix::zeros(N_ELEMENTS, N_DOF),
+                df_dq,
+                df_dqd,
+            },
             observed: Observed::default(),
         };
         // static equilibrium with linear stand-ins (vertical wheel springs, stuck adapters)
@@ -463,7 +485,7 @@ impl System {
                 wheelset: 0,
                 t: 0.0,
             })?;
-        sys.table_ref = t0;
+        sys.model.table_ref = t0;
         let angle0 = sys
             .cfg
             .table
@@ -472,31 +494,31 @@ impl System {
             .unwrap_or((0.0, 0.0));
         for (w, load) in wheel_loads.iter().enumerate() {
             let a = if w % 2 == 0 { angle0.0 } else { angle0.1 };
-            sys.static_load[w] = load / a.cos();
+            sys.model.static_load[w] = load / a.cos();
         }
         for ws in 0..4 {
-            let b = sys.wheelset_body[ws];
-            sys.eq_ref[ws] = (q[6 * b + 2], q[6 * b + 3]);
+            let b = sys.model.wheelset_body[ws];
+            sys.model.eq_ref[ws] = (q[6 * b + 2], q[6 * b + 3]);
         }
         let mut x = vec![0.0; N_X];
         x[..N_DOF].copy_from_slice(q);
         // friction anchors where the elements stand unloaded
-        for (k, &a) in sys.layout.adapters.iter().enumerate() {
+        for (k, &a) in sys.model.layout.adapters.iter().enumerate() {
             let d = Vec2::new(e[a + comp::ADAPTER_DX], e[a + comp::ADAPTER_DY]);
             let z = sys.cfg.friction.adapter.initial_state(d);
             x[Z0 + 2 * k] = z[0];
             x[Z0 + 2 * k + 1] = z[1];
         }
-        for (k, &wd) in sys.layout.wedges.iter().enumerate() {
+        for (k, &wd) in sys.model.layout.wedges.iter().enumerate() {
             let z = sys.cfg.friction.wedge.initial_state(wedge_inputs(e, wd));
             x[Z_WEDGE + 3 * k..Z_WEDGE + 3 * k + 3].copy_from_slice(&z);
         }
-        for (k, &b) in sys.layout.bowls.iter().enumerate() {
+        for (k, &b) in sys.model.layout.bowls.iter().enumerate() {
             let z = sys.cfg.friction.bowl.initial_state(e[b + comp::BOWL_YAW]);
             x[Z_BOWL + 2 * k] = z[0];
             x[Z_BOWL + 2 * k + 1] = z[1];
         }
-        for (k, &b) in sys.layout.side_bearers.iter().enumerate() {
+        for (k, &b) in sys.model.layout.side_bearers.iter().enumerate() {
             let z = sys
                 .cfg
                 .friction
@@ -523,7 +545,7 @@ impl System {
             &mut e_dot,
         );
         let wheel_loads: [f64; 8] = std::array::from_fn(|i| {
-            -stand.wheel_vertical * e[self.layout.wheels[i] + comp::WHEEL_CZ]
+            -stand.wheel_vertical * e[self.model.layout.wheels[i] + comp::WHEEL_CZ]
         });
         self.place(q, &e, &wheel_loads)
     }
@@ -569,7 +591,7 @@ impl System {
 
     /// Track position of body j at time t (m).
     pub fn station(&self, j: usize, t: f64) -> f64 {
-        self.cfg.start + self.travelled(t) + self.stations[j]
+        self.cfg.start + self.travelled(t) + self.model.stations[j]
     }
 
     /// Track position of the car body centre (m).
@@ -604,7 +626,7 @@ impl System {
         {
             return false;
         }
-        self.wheelset_body.iter().all(|&b| {
+        self.model.wheelset_body.iter().all(|&b| {
             let (a, c) = (
                 self.cfg.irregularities.rails(self.station(b, t0)),
                 self.cfg.irregularities.rails(self.station(b, t1)),
@@ -621,8 +643,9 @@ impl System {
         rails: &crate::track::irregularity::RailOffsets,
         q: &[f64],
     ) -> Result<crate::contact::table::Interpolated, SystemError> {
-        let b = self.wheelset_body[ws];
-        self.contact
+        let b = self.model.wheelset_body[ws];
+        self.model
+            .contact
             .table_at(q[6 * b + 1] - rails.alignment(), q[6 * b + 5])
             .map_err(|error| SystemError::Contact {
                 error,
@@ -632,7 +655,7 @@ impl System {
     }
 
     /// The wheel/rail generalised forces of wheelset `ws` (both wheels) at its coordinates, added into `out`
-    /// (length N_DOF); uses self.e / self.e_dot / self.g, which must be current for that q.
+    /// (length N_DOF); uses self.ws.e / self.ws.e_dot / self.ws.g, which must be current for that q.
     #[allow(clippy::too_many_arguments)] // the state, the track and the output buffer of one evaluation
     fn wheelset_contact(
         &mut self,
@@ -645,7 +668,7 @@ impl System {
         observe: bool,
         table: Option<&crate::contact::table::Interpolated>,
     ) -> Result<(), SystemError> {
-        let b = self.wheelset_body[ws];
+        let b = self.model.wheelset_body[ws];
         let qd_ws = &qd[6 * b..6 * b + 6];
         let s_ws = self.station(b, t);
         let rails = self.cfg.irregularities.rails(s_ws);
@@ -656,16 +679,16 @@ impl System {
             Some(t) => *t,
             None => self.wheelset_table(ws, t, &rails, q)?,
         };
-        let (b0, r0) = (self.b0, self.r0);
-        let (eqz, eqr) = self.eq_ref[ws];
-        let dz = (q[6 * b + 2] - eqz) - (tab.z.0 - self.table_ref.0) - rails.vertical();
+        let (b0, r0) = (self.model.b0, self.model.r0);
+        let (eqz, eqr) = self.model.eq_ref[ws];
+        let dz = (q[6 * b + 2] - eqz) - (tab.z.0 - self.model.table_ref.0) - rails.vertical();
         let droll = (q[6 * b + 3] - eqr)
-            - (tab.roll.0 - self.table_ref.1)
+            - (tab.roll.0 - self.model.table_ref.1)
             - rails.cross_level() / (2.0 * b0);
         for (k, side) in [(0usize, Side::Left), (1usize, Side::Right)] {
             let w = 2 * ws + k;
             let sgn = if k == 0 { 1.0 } else { -1.0 };
-            let base = self.layout.wheels[w];
+            let base = self.model.layout.wheels[w];
             // the dynamic penetration along the contact normal (paper eq. 14): the wheel's vertical position below
             // its rigid contact configuration, projected on the normal (a vertical approach dz closes the normal gap
             // by dz cos(delta))
@@ -680,19 +703,19 @@ impl System {
             let inp = WheelInput {
                 side,
                 y: y_rel,
-                static_load: self.static_load[w],
+                static_load: self.model.static_load[w],
                 penetration: pen,
                 speed: self.speed_at(t),
                 r0,
-                vx: self.e_dot[base + comp::WHEEL_CX],
-                vy: self.e_dot[base + comp::WHEEL_CY],
-                yaw: self.e[base + comp::WHEEL_YAW],
-                yaw_rate: self.e_dot[base + comp::WHEEL_YAW],
+                vx: self.ws.e_dot[base + comp::WHEEL_CX],
+                vy: self.ws.e_dot[base + comp::WHEEL_CY],
+                yaw: self.ws.e[base + comp::WHEEL_YAW],
+                yaw_rate: self.ws.e_dot[base + comp::WHEEL_YAW],
                 curvature: ti.0[4 * b],
                 contact_y: sgn * b0 + q[6 * b + 1],
             };
             // the table was looked up for this wheelset at its shift and yaw (inp.y, inp.yaw) above
-            let o = self.contact.eval_at(&inp, &tab);
+            let o = self.model.contact.eval_at(&inp, &tab);
             let (sd, cd) = o.contact.angle.0.sin_cos();
             let normal = (o.normal
                 + self.cfg.contact_damping * pen_rate * (o.normal > 0.0) as u8 as f64)
@@ -734,8 +757,8 @@ impl System {
     /// out += alpha * (row `row` of G)'
     #[inline]
     fn g_row_t_add(&self, row: usize, alpha: f64, out: &mut [f64]) {
-        for &(c, k) in &self.g_rows[row] {
-            out[c] += alpha * self.g.values[k];
+        for &(c, k) in &self.model.g_rows[row] {
+            out[c] += alpha * self.ws.g.values[k];
         }
     }
 
@@ -751,11 +774,11 @@ impl System {
         let qd: &[f64; N_DOF] = x[N_DOF..2 * N_DOF].try_into().unwrap();
         let ti = self.track_inputs(t);
         let speed = self.speed_at(t);
-        self.wagon.forces(q, qd, &ti, speed, &mut self.f);
+        self.wagon.forces(q, qd, &ti, speed, &mut self.ws.f);
         self.wagon
-            .elements(q, qd, &ti, &mut self.e, &mut self.e_dot);
-        self.wagon.elements_jac(q, &ti, &mut self.g);
-        let mut gen = self.f;
+            .elements(q, qd, &ti, &mut self.ws.e, &mut self.ws.e_dot);
+        self.wagon.elements_jac(q, &ti, &mut self.ws.g);
+        let mut gen = self.ws.f;
         if let Some(r) = &self.ramp {
             if speed > r.final_speed {
                 // the decelerating frame: every body feels its mass times the deceleration forwards
@@ -769,14 +792,17 @@ impl System {
         let mut fe = [0.0; N_ELEMENTS];
         let fr = self.cfg.friction;
         for k in 0..8 {
-            let a = self.layout.adapters[k];
-            let d = Vec2::new(self.e[a + comp::ADAPTER_DX], self.e[a + comp::ADAPTER_DY]);
+            let a = self.model.layout.adapters[k];
+            let d = Vec2::new(
+                self.ws.e[a + comp::ADAPTER_DX],
+                self.ws.e[a + comp::ADAPTER_DY],
+            );
             let v = Vec2::new(
-                self.e_dot[a + comp::ADAPTER_DX],
-                self.e_dot[a + comp::ADAPTER_DY],
+                self.ws.e_dot[a + comp::ADAPTER_DX],
+                self.ws.e_dot[a + comp::ADAPTER_DY],
             );
             let z = Vec2::new(x[Z0 + 2 * k], x[Z0 + 2 * k + 1]);
-            let n = self.e[a + comp::ADAPTER_NORMAL_FORCE];
+            let n = self.ws.e[a + comp::ADAPTER_NORMAL_FORCE];
             let ev = fr.adapter.eval(d, v, z, n);
             let st = fr.clearance.eval(d, v);
             fe[a + comp::ADAPTER_DX] = ev.force[0] + st.force[0];
@@ -793,13 +819,13 @@ impl System {
             }
         }
         for k in 0..8 {
-            let wd = self.layout.wedges[k];
+            let wd = self.model.layout.wedges[k];
             let zc = Z_WEDGE + 3 * k;
             let st = [x[zc], x[zc + 1], x[zc + 2]];
             let ev = fr.wedge.eval(
-                self.wedge_front[k],
-                wedge_inputs(&self.e, wd),
-                wedge_inputs(&self.e_dot, wd),
+                self.model.wedge_front[k],
+                wedge_inputs(&self.ws.e, wd),
+                wedge_inputs(&self.ws.e_dot, wd),
                 st,
             );
             for (r, f) in WEDGE_FORCE_ROWS.iter().zip(ev.force) {
@@ -816,12 +842,12 @@ impl System {
             }
         }
         for k in 0..2 {
-            let b = self.layout.bowls[k];
+            let b = self.model.layout.bowls[k];
             let zc = Z_BOWL + 2 * k;
             let ev = fr.bowl.eval(
-                self.e[b + comp::BOWL_YAW],
-                self.e_dot[b + comp::BOWL_YAW],
-                self.e[b + comp::BOWL_NORMAL_FORCE],
+                self.ws.e[b + comp::BOWL_YAW],
+                self.ws.e_dot[b + comp::BOWL_YAW],
+                self.ws.e[b + comp::BOWL_NORMAL_FORCE],
                 Vec2::new(x[zc], x[zc + 1]),
             );
             fe[b + comp::BOWL_YAW] = ev.moment;
@@ -830,16 +856,16 @@ impl System {
             if observe {
                 let o = &mut self.observed;
                 o.bowl_moment[k] = ev.moment;
-                o.bowl_load[k] = self.e[b + comp::BOWL_NORMAL_FORCE].max(0.0);
+                o.bowl_load[k] = self.ws.e[b + comp::BOWL_NORMAL_FORCE].max(0.0);
                 o.bowl_mode[k] = Some(ev.mode);
             }
         }
         for k in 0..4 {
-            let b = self.layout.side_bearers[k];
+            let b = self.model.layout.side_bearers[k];
             let zc = Z_SIDE_BEARER + 2 * k;
             let ev = fr.side_bearer.eval(
-                side_bearer_inputs(&self.e, b),
-                side_bearer_inputs(&self.e_dot, b),
+                side_bearer_inputs(&self.ws.e, b),
+                side_bearer_inputs(&self.ws.e_dot, b),
                 Vec2::new(x[zc], x[zc + 1]),
             );
             for (r, f) in ev.force.iter().enumerate() {
@@ -854,7 +880,7 @@ impl System {
                 o.side_bearer_mode[k] = Some(ev.mode);
             }
         }
-        self.g.mul_t_add(-1.0, &fe, &mut gen);
+        self.ws.g.mul_t_add(-1.0, &fe, &mut gen);
         let mut contact = [0.0; N_DOF];
         for ws in 0..4 {
             self.wheelset_contact(t, ws, &ti, q, qd, &mut contact, observe, None)?;
@@ -891,34 +917,36 @@ impl System {
             &qd,
             &ti,
             self.speed_at(t),
-            &mut self.df_dq,
-            &mut self.df_dqd,
+            &mut self.ws.df_dq,
+            &mut self.ws.df_dqd,
         );
         self.wagon
-            .elements(&q, &qd, &ti, &mut self.e, &mut self.e_dot);
-        self.wagon.elements_jac(&q, &ti, &mut self.g);
+            .elements(&q, &qd, &ti, &mut self.ws.e, &mut self.ws.e_dot);
+        self.wagon.elements_jac(&q, &ti, &mut self.ws.g);
         let m = *self.wagon.mass_diag();
         for i in 0..N_DOF {
             jac[(i, N_DOF + i)] = 1.0;
         }
         // smooth part
-        self.df_dq
+        self.ws
+            .df_dq
             .for_each(|r, c, v| jac[(N_DOF + r, c)] += v / m[r]);
-        self.df_dqd
+        self.ws
+            .df_dqd
             .for_each(|r, c, v| jac[(N_DOF + r, N_DOF + c)] += v / m[r]);
         // dense copy of G for the element products (112 x 66), into a buffer kept between calls
-        let mut gd = std::mem::take(&mut self.gd);
+        let mut gd = std::mem::take(&mut self.ws.gd);
         gd.as_mut_slice().fill(0.0);
-        self.g.for_each(|r, c, v| gd[(r, c)] = v);
+        self.ws.g.for_each(|r, c, v| gd[(r, c)] = v);
         let fr = self.cfg.friction;
         for k in 0..8 {
-            let a = self.layout.adapters[k];
+            let a = self.model.layout.adapters[k];
             let rows = [a + comp::ADAPTER_DX, a + comp::ADAPTER_DY];
-            let d = Vec2::new(self.e[rows[0]], self.e[rows[1]]);
-            let v = Vec2::new(self.e_dot[rows[0]], self.e_dot[rows[1]]);
+            let d = Vec2::new(self.ws.e[rows[0]], self.ws.e[rows[1]]);
+            let v = Vec2::new(self.ws.e_dot[rows[0]], self.ws.e_dot[rows[1]]);
             let zc = Z_ADAPTER + 2 * k;
             let z = Vec2::new(x[zc], x[zc + 1]);
-            let n = self.e[a + comp::ADAPTER_NORMAL_FORCE];
+            let n = self.ws.e[a + comp::ADAPTER_NORMAL_FORCE];
             let ej = match &self.linear {
                 Some(l) => adapter_jac(
                     &linear_eval(
@@ -941,15 +969,18 @@ impl System {
                 [rows[0], rows[1], a + comp::ADAPTER_NORMAL_FORCE],
                 zc,
                 &ej,
-                &self.fr_cols[k],
+                &self.model.fr_cols[k],
             );
         }
         for k in 0..8 {
-            let wd = self.layout.wedges[k];
+            let wd = self.model.layout.wedges[k];
             let zc = Z_WEDGE + 3 * k;
             let st = [x[zc], x[zc + 1], x[zc + 2]];
-            let (xi, xd) = (wedge_inputs(&self.e, wd), wedge_inputs(&self.e_dot, wd));
-            let front = self.wedge_front[k];
+            let (xi, xd) = (
+                wedge_inputs(&self.ws.e, wd),
+                wedge_inputs(&self.ws.e_dot, wd),
+            );
+            let front = self.model.wedge_front[k];
             let ev = match &self.linear {
                 Some(l) => {
                     let lin =
@@ -960,15 +991,24 @@ impl System {
                 None => fr.wedge.eval(front, xi, xd, st),
             };
             let rows = WEDGE_FORCE_ROWS.map(|r| wd + r);
-            element_block(jac, &gd, &m, rows, rows, zc, &ev.jac, &self.fr_cols[8 + k]);
+            element_block(
+                jac,
+                &gd,
+                &m,
+                rows,
+                rows,
+                zc,
+                &ev.jac,
+                &self.model.fr_cols[8 + k],
+            );
         }
         for k in 0..2 {
-            let b = self.layout.bowls[k];
+            let b = self.model.layout.bowls[k];
             let zc = Z_BOWL + 2 * k;
             let (psi, rate, n) = (
-                self.e[b + comp::BOWL_YAW],
-                self.e_dot[b + comp::BOWL_YAW],
-                self.e[b + comp::BOWL_NORMAL_FORCE],
+                self.ws.e[b + comp::BOWL_YAW],
+                self.ws.e_dot[b + comp::BOWL_YAW],
+                self.ws.e[b + comp::BOWL_NORMAL_FORCE],
             );
             let z = Vec2::new(x[zc], x[zc + 1]);
             let ev = match (&self.linear, &fr.bowl.law) {
@@ -986,15 +1026,15 @@ impl System {
                 [b + comp::BOWL_YAW, b + comp::BOWL_NORMAL_FORCE],
                 zc,
                 &ev.jac,
-                &self.fr_cols[16 + k],
+                &self.model.fr_cols[16 + k],
             );
         }
         for k in 0..4 {
-            let b = self.layout.side_bearers[k];
+            let b = self.model.layout.side_bearers[k];
             let zc = Z_SIDE_BEARER + 2 * k;
             let (xi, xd) = (
-                side_bearer_inputs(&self.e, b),
-                side_bearer_inputs(&self.e_dot, b),
+                side_bearer_inputs(&self.ws.e, b),
+                side_bearer_inputs(&self.ws.e_dot, b),
             );
             let z = Vec2::new(x[zc], x[zc + 1]);
             let ev = match (&self.linear, &fr.side_bearer.law) {
@@ -1026,17 +1066,20 @@ impl System {
                 ],
                 zc,
                 &ev.jac,
-                &self.fr_cols[18 + k],
+                &self.model.fr_cols[18 + k],
             );
         }
         // wheel/rail contact: central differences in each wheelset's 12 coordinates of the contact forces alone.
         // The wheel elements move with G's columns (e_dot = G qd holds exactly in qd, e to first order in q), so
         // the wagon's elements are not evaluated again; G itself is held at the state (the term dG/dq' f_e, the
         // geometric stiffness of the contact forces' directions, is left out, as in the equilibrium's Jacobian).
-        let (e0, ed0) = (self.e, self.e_dot);
+        let (e0, ed0) = (self.ws.e, self.ws.e_dot);
         for ws in 0..4 {
-            let b = self.wheelset_body[ws];
-            let wheels = [self.layout.wheels[2 * ws], self.layout.wheels[2 * ws + 1]];
+            let b = self.model.wheelset_body[ws];
+            let wheels = [
+                self.model.layout.wheels[2 * ws],
+                self.model.layout.wheels[2 * ws + 1],
+            ];
             // the table at the state: the differences in any coordinate but the shift and the yaw look up the same
             let rails = self.cfg.irregularities.rails(self.station(b, t));
             let tab0 = self.wheelset_table(ws, t, &rails, &q)?;
@@ -1053,11 +1096,11 @@ impl System {
                         for r in w..w + comp::WHEEL_COMPONENTS {
                             let d = sgn * h * gd[(r, gcol)];
                             if col < N_DOF {
-                                self.e[r] = e0[r] + d;
-                                self.e_dot[r] = ed0[r];
+                                self.ws.e[r] = e0[r] + d;
+                                self.ws.e_dot[r] = ed0[r];
                             } else {
-                                self.e[r] = e0[r];
-                                self.e_dot[r] = ed0[r] + d;
+                                self.ws.e[r] = e0[r];
+                                self.ws.e_dot[r] = ed0[r] + d;
                             }
                         }
                     }
@@ -1082,9 +1125,9 @@ impl System {
                 }
             }
         }
-        self.e = e0;
-        self.e_dot = ed0;
-        self.gd = gd;
+        self.ws.e = e0;
+        self.ws.e_dot = ed0;
+        self.ws.gd = gd;
         Ok(())
     }
 }
