@@ -40,6 +40,12 @@ impl Default for StandIns {
 }
 
 impl StandIns {
+    /// The vertical wheel loads Q (N, positive in compression) that the wheels' stand-in springs carry at the
+    /// element kinematics `e`, in the order of `layout.wheels`.
+    pub fn wheel_loads(&self, layout: &ElementLayout, e: &[f64; N_ELEMENTS]) -> [f64; 8] {
+        std::array::from_fn(|i| -self.wheel_vertical * e[layout.wheels[i] + comp::WHEEL_CZ])
+    }
+
     /// Stiffness of each element component (zero for components that carry no stand-in).
     pub fn stiffness(&self, layout: &ElementLayout) -> [f64; N_ELEMENTS] {
         let mut k = [0.0; N_ELEMENTS];
@@ -255,11 +261,8 @@ fn finish(
     layout: &ElementLayout,
     s: &StandIns,
 ) -> Equilibrium {
-    let mut wheel_loads = [0.0; 8];
+    let wheel_loads = s.wheel_loads(layout, &e);
     let mut adapter_loads = [0.0; 8];
-    for (i, &w) in layout.wheels.iter().enumerate() {
-        wheel_loads[i] = -s.wheel_vertical * e[w + comp::WHEEL_CZ];
-    }
     for (i, &a) in layout.adapters.iter().enumerate() {
         adapter_loads[i] = e[a + comp::ADAPTER_NORMAL_FORCE];
     }

@@ -535,7 +535,6 @@ impl System {
     /// from its equilibrium, and the anchors are placed as it places them. With [`System::set_param_tangent`], the
     /// point of the sensitivity study's tangent `(q0 + dq, p + dp)`. Returns the state x.
     pub fn place_at(&mut self, q: &[f64; N_DOF]) -> Result<Vec<f64>, SystemError> {
-        let stand = StandIns::default();
         let (mut e, mut e_dot) = ([0.0; N_ELEMENTS], [0.0; N_ELEMENTS]);
         self.wagon.elements(
             q,
@@ -544,9 +543,7 @@ impl System {
             &mut e,
             &mut e_dot,
         );
-        let wheel_loads: [f64; 8] = std::array::from_fn(|i| {
-            -stand.wheel_vertical * e[self.model.layout.wheels[i] + comp::WHEEL_CZ]
-        });
+        let wheel_loads = StandIns::default().wheel_loads(&self.model.layout, &e);
         self.place(q, &e, &wheel_loads)
     }
 

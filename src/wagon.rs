@@ -198,16 +198,24 @@ impl Wagon {
         lam: &[f64; N_ELEMENTS],
     ) -> nalgebra::DMatrix<f64> {
         use gen::elements_jac_t_dq as h;
-        let mut v = [0.0; h::DGTL_DQ_NNZ];
-        h::eval(q, &track.0, &self.p, lam, &mut v, &mut [0.0; h::N_WORK]);
-        Sparse {
-            nrow: h::DGTL_DQ_NROW,
-            ncol: h::DGTL_DQ_NCOL,
-            colind: &h::DGTL_DQ_COLIND,
-            row: &h::DGTL_DQ_ROW,
-            values: v.to_vec(),
-        }
-        .to_dense()
+        let mut m = Sparse::new(
+            h::DGTL_DQ_NROW,
+            h::DGTL_DQ_NCOL,
+            &h::DGTL_DQ_COLIND,
+            &h::DGTL_DQ_ROW,
+        );
+        h::eval(
+            q,
+            &track.0,
+            &self.p,
+            lam,
+            m.values
+                .as_mut_slice()
+                .try_into()
+                .expect("pattern of d(G' lam)/dq"),
+            &mut [0.0; h::N_WORK],
+        );
+        m.to_dense()
     }
 
     /// df/dp (66 x 53, dense) at (q, qd) (generated `forces_dp`).
@@ -229,23 +237,25 @@ impl Wagon {
         speed: f64,
     ) -> Sparse {
         use gen::forces_dp as d;
-        let mut v = vec![0.0; d::DF_DP_NNZ];
+        let mut m = Sparse::new(
+            d::DF_DP_NROW,
+            d::DF_DP_NCOL,
+            &d::DF_DP_COLIND,
+            &d::DF_DP_ROW,
+        );
         d::eval(
             q,
             qd,
             &track.0,
             &[speed],
             &self.p,
-            v.as_mut_slice().try_into().expect("pattern of df/dp"),
+            m.values
+                .as_mut_slice()
+                .try_into()
+                .expect("pattern of df/dp"),
             &mut [0.0; d::N_WORK],
         );
-        Sparse {
-            nrow: d::DF_DP_NROW,
-            ncol: d::DF_DP_NCOL,
-            colind: &d::DF_DP_COLIND,
-            row: &d::DF_DP_ROW,
-            values: v,
-        }
+        m
     }
 
     /// de/dp (148 x 53, dense) at q (generated `elements_dp`).
@@ -255,21 +265,23 @@ impl Wagon {
 
     fn elements_dp_sparse(&self, q: &[f64; N_DOF], track: &TrackInputs) -> Sparse {
         use gen::elements_dp as d;
-        let mut v = vec![0.0; d::DE_DP_NNZ];
+        let mut m = Sparse::new(
+            d::DE_DP_NROW,
+            d::DE_DP_NCOL,
+            &d::DE_DP_COLIND,
+            &d::DE_DP_ROW,
+        );
         d::eval(
             q,
             &track.0,
             &self.p,
-            v.as_mut_slice().try_into().expect("pattern of de/dp"),
+            m.values
+                .as_mut_slice()
+                .try_into()
+                .expect("pattern of de/dp"),
             &mut [0.0; d::N_WORK],
         );
-        Sparse {
-            nrow: d::DE_DP_NROW,
-            ncol: d::DE_DP_NCOL,
-            colind: &d::DE_DP_COLIND,
-            row: &d::DE_DP_ROW,
-            values: v,
-        }
+        m
     }
 
     /// The derivative of G = de/dq along `dp` (over G's pattern, generated `elements_jac_dp`).

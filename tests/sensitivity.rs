@@ -117,6 +117,16 @@ fn wheelset_sensitivity_matches_the_closed_form_differentiated_by_hand() {
     );
 }
 
+/// The straight-track linearisation of `sc` with the options' element choices.
+fn linearisation(sc: &Scenario, opts: &SensitivityOptions) -> threepiece::stability::WagonLinear {
+    linear::build(
+        linear::inputs(sc, &opts.choice).unwrap(),
+        &opts.choice,
+        None,
+    )
+    .unwrap()
+}
+
 /// The empty wagon of case 4.4 with sliding bowls and side bearers (linear critical speed about 40 m/s).
 fn wagon_options(params: &[&str], speed: Option<f64>) -> (Scenario, SensitivityOptions) {
     let mut sc = Scenario::load("4.4").unwrap();
@@ -217,9 +227,7 @@ fn damping_ratio_sensitivity_matches_differences_of_the_damping_ratio() {
     let zeta_at = |name: &str, x: f64| {
         let mut s2 = sc.clone();
         s2.params.set(name, x).unwrap();
-        let cfg = linear::inputs(&s2, &opts.choice).unwrap();
-        let mut w = linear::build(cfg, &opts.choice, None).unwrap();
-        let a: DMatrix<f64> = w.matrix(30.0).unwrap();
+        let a: DMatrix<f64> = linearisation(&s2, &opts).matrix(30.0).unwrap();
         let l = eigenvalues(&a, 30.0)
             .unwrap()
             .into_iter()
@@ -378,10 +386,7 @@ fn sensitivity_cli_keeps_its_contract() {
 #[test]
 fn equilibrium_derivative_matches_differences_of_the_equilibrium() {
     let (sc, opts) = wagon_options(&[], None);
-    let build = |s: &Scenario| {
-        let cfg = linear::inputs(s, &opts.choice).unwrap();
-        linear::build(cfg, &opts.choice, None).unwrap()
-    };
+    let build = |s: &Scenario| linearisation(s, &opts);
     let w = build(&sc);
     let dq0 = w.equilibrium_tangent().unwrap();
     let mut worst: (f64, &str) = (0.0, "");
@@ -486,12 +491,7 @@ fn generated_tangent_matches_rebuilt_differences_for_every_parameter() {
 #[test]
 fn the_tangent_leaves_the_linearisation_as_it_was() {
     let (sc, opts) = wagon_options(&[], None);
-    let mut w = linear::build(
-        linear::inputs(&sc, &opts.choice).unwrap(),
-        &opts.choice,
-        None,
-    )
-    .unwrap();
+    let mut w = linearisation(&sc, &opts);
     let before = w.matrix(40.0).unwrap();
     let dq0 = w.equilibrium_tangent().unwrap();
     let k = 0;

@@ -107,7 +107,13 @@ impl Wedge {
     /// Control spring force in the design position, `F_s0 = N_0 tan(angle)` (N): what holds the frictionless wedge
     /// against its column with N_0.
     pub fn spring_force(&self) -> f64 {
-        self.normal_force * self.angle.tan()
+        self.spring_force_at(self.angle.tan())
+    }
+
+    /// [`Wedge::spring_force`] from the angle's tangent (taken once per evaluation).
+    #[inline]
+    fn spring_force_at(&self, ta: f64) -> f64 {
+        self.normal_force * ta
     }
 
     /// Stiffness of the slope force F_b in the slope travel u with the column face stuck (N/m): sets the viscosity of
@@ -179,8 +185,7 @@ impl Wedge {
         // dz_dot + w)
         let law_at = |w: f64| column_law(d_c, Vec2::new(xd[2], xd[3] + w), z, n_tot);
         let (sa, ca) = self.angle.sin_cos();
-        // the spring force in the design position, N_0 tan(angle) (`spring_force`), with the tangent taken above
-        let f_s = self.normal_force * ta - self.spring_rate * u;
+        let f_s = self.spring_force_at(ta) - self.spring_rate * u;
         // slope friction and normal force on the wedge, with the column's vertical friction force on it (-f_z)
         let slope_forces = |fz: f64| {
             let p = f_s - fz;

@@ -74,6 +74,18 @@ impl Default for LinearSettings {
     }
 }
 
+/// A speed at which the state matrix is taken: finite and from [`MIN_SPEED`] on.
+fn check_speed(speed: f64) -> Result<(), StabilityError> {
+    if speed.is_finite() && speed >= MIN_SPEED {
+        Ok(())
+    } else {
+        Err(StabilityError::Speed {
+            speed,
+            min: MIN_SPEED,
+        })
+    }
+}
+
 /// The wagon linearised about its centred equilibrium on straight, perfect track.
 pub struct WagonLinear {
     pub sys: System,
@@ -312,19 +324,38 @@ impl WagonLinear {
 
     /// The state matrix A (132 x 132, x = [q, qd]) at `speed` (m/s), from [`MIN_SPEED`] on.
     pub fn matrix(&mut self, speed: f64) -> Result<DMatrix<f64>, StabilityError> {
-        if !(speed.is_finite() && speed >= MIN_SPEED) {
-            return Err(StabilityError::Speed {
-                speed,
-                min: MIN_SPEED,
-            });
-        }
-        self.sys.cfg.speed = speed;
-        self.sys.linear = Some(self.elements);
+        check_speed(speed)?;
+        Self::state_matrix(&mut self.sys, speed, &self.x0, self.elements)
+    }
+
+    /// The state matrix of `sys` at `speed` about the state `x` with the linear `elements`.
+    fn state_matrix(
+        sys: &mut System,
+        speed: f64,
+        x: &[f64],
+        elements: LinearElements,
+    ) -> Result<DMatrix<f64>, StabilityError> {
+        sys.cfg.speed = speed;
+        sys.linear = Some(elements);
         let mut jac = DMatrix::zeros(N_X, N_X);
-        let r = self.sys.jacobian(0.0, &self.x0, &mut jac);
-        self.sys.linear = None;
+        let r = sys.jacobian(0.0, x, &mut jac);
+        sys.linear = None;
         r?;
         Ok(jac.view((0, 0), (N_STATE, N_STATE)).into_owned())
+    }
+
+    /// Refuses a derivative (`what`) of a curving linearisation: the steady curving state is found by a run, not
+    /// from a residual.
+    fn require_straight(&self, what: &'static str) -> Result<(), StabilityError> {
+        if self.straight {
+            Ok(())
+        } else {
+            Err(StabilityError::Derivative {
+                what,
+                why: "only about the static equilibrium on straight track (a steady curving state is found by a \
+                      run, not from a residual)",
+            })
+        }
     }
 
     /// The derivative of the static equilibrium q0 in every parameter, `dq0/dp` (66 x 53), by the implicit function
@@ -338,31 +369,28 @@ impl WagonLinear {
     /// out: the least-squares solution of smallest norm (singular values below 1e-10 of the largest dropped).
     /// Only about the straight equilibrium (not a curving state).
     pub fn equilibrium_tangent(&self) -> Result<DMatrix<f64>, StabilityError> {
-        use crate::equilibrium::StandIns;
+        use crate::equilibrium::{residual_and_jacobian, StandIns};
         use crate::layout::{N_ELEMENTS, N_PARAMS};
         use crate::wagon::{TrackInputs, Wagon};
-        if !self.straight {
-            return Err(StabilityError::Derivative {
-                what: "the equilibrium's derivative in the parameters",
-                why: "only about the static equilibrium on straight track (a steady curving state is found by a \
-                      run, not from a residual)",
-            });
-        }
+        self.require_straight("the equilibrium's derivative in the parameters")?;
         let mut wg = Wagon::new(&self.sys.cfg.params);
         let tr = TrackInputs::straight();
         let q0: [f64; N_DOF] = std::array::from_fn(|i| self.x0[i]);
         let zero = [0.0; N_DOF];
-        let (mut dfq, mut dfqd) = (wg.new_df_dq(), wg.new_df_dqd());
-        wg.forces_jac(&q0, &zero, &tr, 0.0, &mut dfq, &mut dfqd);
-        let mut g = wg.new_de_dq();
-        wg.elements_jac(&q0, &tr, &mut g);
-        let (mut e, mut e_dot) = ([0.0; N_ELEMENTS], [0.0; N_ELEMENTS]);
-        wg.elements(&q0, &zero, &tr, &mut e, &mut e_dot);
         let k = StandIns::default().stiffness(&ElementLayout::new());
+        // the equilibrium's residual Jacobian as Newton has it, df/dq - G' K G, with e and G at q0
+        let (mut dfq, mut dfqd, mut g) = (wg.new_df_dq(), wg.new_df_dqd(), wg.new_de_dq());
+        let (mut f, mut e, mut e_dot) = ([0.0; N_DOF], [0.0; N_ELEMENTS], [0.0; N_ELEMENTS]);
+        let mut jac = DMatrix::zeros(N_DOF, N_DOF);
+        residual_and_jacobian(
+            &mut wg, &q0, &zero, &tr, 0.0, &k, &mut f, &mut e, &mut e_dot, &mut dfq, &mut dfqd,
+            &mut g, &mut jac,
+        );
         let lam: [f64; N_ELEMENTS] = std::array::from_fn(|i| k[i] * e[i]);
         let gd = g.to_dense();
         let kg = DMatrix::from_fn(N_ELEMENTS, N_DOF, |i, j| k[i] * gd[(i, j)]);
-        let rq = dfq.to_dense() - gd.transpose() * &kg - wg.elements_jac_t_dq(&q0, &tr, &lam);
+        // with the term Newton leaves out, d(G' K e)/dq
+        let rq = jac - wg.elements_jac_t_dq(&q0, &tr, &lam);
         let mut rp = wg.forces_dp(&q0, &zero, &tr, 0.0) - kg.transpose() * wg.elements_dp(&q0, &tr);
         for c in 0..N_PARAMS {
             let mut dp = [0.0; N_PARAMS];
@@ -405,19 +433,8 @@ impl WagonLinear {
         dp: &[f64; crate::layout::N_PARAMS],
         dq: &[f64; N_DOF],
     ) -> Result<DMatrix<f64>, StabilityError> {
-        if !self.straight {
-            return Err(StabilityError::Derivative {
-                what: "the state matrix's parameter tangent",
-                why: "only about the static equilibrium on straight track (a steady curving state is found by a \
-                      run, not from a residual)",
-            });
-        }
-        if !(speed.is_finite() && speed >= MIN_SPEED) {
-            return Err(StabilityError::Speed {
-                speed,
-                min: MIN_SPEED,
-            });
-        }
+        self.require_straight("the state matrix's parameter tangent")?;
+        check_speed(speed)?;
         let q: [f64; N_DOF] = std::array::from_fn(|i| self.x0[i] + dq[i]);
         self.sys.set_param_tangent(Some(dp));
         let r = self.matrix_at_point(speed, &q);
@@ -444,13 +461,7 @@ impl WagonLinear {
         elements.wedge_stuck = chosen.wedge_stuck;
         elements.bowl_stuck = chosen.bowl_stuck;
         elements.side_bearer_stuck = chosen.side_bearer_stuck;
-        self.sys.cfg.speed = speed;
-        self.sys.linear = Some(elements);
-        let mut jac = DMatrix::zeros(N_X, N_X);
-        let r = self.sys.jacobian(0.0, &x, &mut jac);
-        self.sys.linear = None;
-        r?;
-        Ok(jac.view((0, 0), (N_STATE, N_STATE)).into_owned())
+        Self::state_matrix(&mut self.sys, speed, &x, elements)
     }
 
     pub fn labeller(&self) -> WagonLabeller {

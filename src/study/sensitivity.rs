@@ -293,10 +293,11 @@ pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport
     let rows: Vec<ParameterRow> = names
         .par_iter()
         .map_init(worker, |wl, &name| {
-            let info = PARAMS
+            let k = PARAMS
                 .iter()
-                .find(|i| i.name == name)
+                .position(|i| i.name == name)
                 .expect("a known name");
+            let info = &PARAMS[k];
             let value = sc.params.get(name).expect("a known name");
             let h = opts.rel_step * if value != 0.0 { value.abs() } else { 1.0 };
             // the linearisation at the stepped value; Err: why there is none (a value the constraint refuses, an
@@ -313,10 +314,6 @@ pub fn run(sc: &Scenario, opts: &SensitivityOptions) -> Result<SensitivityReport
             };
             let tangent = match (&dq0, rebuilt_only(name)) {
                 (Some(dq0), false) => {
-                    let k = PARAMS
-                        .iter()
-                        .position(|i| i.name == name)
-                        .expect("a known name");
                     Some(match wl.as_mut() {
                         Some(Ok(wl)) => {
                             // the tangent at s times the step (s = 1, 0, -1)
