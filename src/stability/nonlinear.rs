@@ -148,9 +148,10 @@ pub fn grid_up_to_first_hunting(
     let done: Mutex<Vec<(usize, HuntRun)>> = Mutex::new(Vec::new());
     // the runs going, with their cancellation flags
     let going: Mutex<Vec<(usize, Arc<AtomicBool>)>> = Mutex::new(Vec::new());
-    let lock = |m: &Mutex<Vec<(usize, Arc<AtomicBool>)>>| {
-        m.lock().unwrap_or_else(|e| e.into_inner()).clone()
-    };
+    // a worker's panic does not stop the others from reading what was recorded
+    fn locked<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+        m.lock().unwrap_or_else(|e| e.into_inner())
+    }
     let started = AtomicUsize::new(0);
     let workers = rayon::current_num_threads().clamp(1, speeds.len().max(1));
     rayon::scope(|s| {
@@ -163,10 +164,7 @@ pub fn grid_up_to_first_hunting(
                 // registered before the check: a run found hunting meanwhile either sees this one among those
                 // going (and stops it) or this check sees its index
                 let flag = Arc::new(AtomicBool::new(false));
-                going
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .push((i, Arc::clone(&flag)));
+                locked(&going).push((i, Arc::clone(&flag)));
                 if i > first_hunting.load(Ordering::SeqCst) {
                     break;
                 }
@@ -175,13 +173,13 @@ pub fn grid_up_to_first_hunting(
                 if r.hunting {
                     let k = first_hunting.fetch_min(i, Ordering::SeqCst).min(i);
                     // the runs above it are not needed: stop them at their next step
-                    for (j, f) in lock(&going) {
-                        if j > k {
+                    for (j, f) in locked(&going).iter() {
+                        if *j > k {
                             f.store(true, Ordering::SeqCst);
                         }
                     }
                 }
-                done.lock().unwrap_or_else(|e| e.into_inner()).push((i, r));
+                locked(&done).push((i, r));
             });
         }
     });
@@ -233,15 +231,19 @@ pub fn nonlinear_critical_speed(
         }
         r
     };
-    let (mut runs, started) = grid_up_to_first_hunting(&grid, &run_one);
-    if let Some(p) = progress {
-        // the grid speeds above the first hunting one are not run
-        p.set_length(
-            p.length()
-                .unwrap_or(0)
-                .saturating_sub((grid.len() - started) as u64),
-        );
-    }
+    // the speeds up to the first hunting one; those above it that were not started leave the progress bar
+    let up_to_first_hunting = |speeds: &[f64]| {
+        let (rs, started) = grid_up_to_first_hunting(speeds, &run_one);
+        if let Some(p) = progress {
+            p.set_length(
+                p.length()
+                    .unwrap_or(0)
+                    .saturating_sub((speeds.len() - started) as u64),
+            );
+        }
+        rs
+    };
+    let mut runs = up_to_first_hunting(&grid);
     let mut out = NonlinearCritical {
         adapter_mu_static: pair.0,
         adapter_mu_kinetic: pair.1,
@@ -276,14 +278,7 @@ pub fn nonlinear_critical_speed(
                     p.inc_length(pts.len() as u64);
                 }
                 // as the grid: the points above the first hunting one do not move the bracket
-                let (rs, started) = grid_up_to_first_hunting(&pts, &run_one);
-                if let Some(p) = progress {
-                    p.set_length(
-                        p.length()
-                            .unwrap_or(0)
-                            .saturating_sub((pts.len() - started) as u64),
-                    );
-                }
+                let rs = up_to_first_hunting(&pts);
                 // the new bracket: the first hunting point and the stable point below it
                 let first = rs.iter().position(|r| r.hunting);
                 match first {
