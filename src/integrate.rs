@@ -49,6 +49,130 @@ pub struct Options {
     /// `(t1 - t0) / ceil((t1 - t0) / fixed_step)`, every step is accepted, and the integration ends at t1 exactly.
     /// `None`: the adaptive steps from `h_init` within `[h_min, h_max]`.
     pub fixed_step: Option<f64>,
+    /// the Rosenbrock W-method ([`Method`])
+    pub method: Method,
+}
+
+/// Which Rosenbrock W-method takes the steps. Both keep their order for any matrix in W (W-methods), so the
+/// Jacobian and its factors are reused across steps in the same way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Method {
+    /// ROS2 (Verwer et al. 1999): 2 stages, order 2, embedded order 1, L-stable
+    #[default]
+    Ros2,
+    /// ROS34PW2 (Rang & Angermann 2005, BIT Numer. Math. 45, Table 4.3 of the method's coefficients): 4 stages,
+    /// order 3 for any W, embedded order 2, L-stable and stiffly accurate; 3 new right-hand sides and 5 solves a
+    /// step against ROS2's 1 and 3
+    Ros34pw2,
+}
+
+impl Method {
+    /// The name used on the command line and in outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Ros2 => "ros2",
+            Method::Ros34pw2 => "ros34pw2",
+        }
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "ros2" => Ok(Method::Ros2),
+            "ros34pw2" => Ok(Method::Ros34pw2),
+            _ => Err(format!("`{s}`: expected `ros2` or `ros34pw2`")),
+        }
+    }
+}
+
+/// ROS34PW2 in the form `(I - gamma h J) k_i = F(t + alpha_i h, y + h sum_j alpha_ij k_j) + h J sum_j gamma_ij k_j
+/// + gamma_i h F_t`, `y_new = y + h sum b_i k_i`, embedded `b_hat` (Rang & Angermann 2005).
+mod ros34pw2 {
+    pub const GAMMA: f64 = 4.3586652150845900e-1;
+    pub const ALPHA: [[f64; 4]; 4] = [
+        [0.0; 4],
+        [8.7173304301691801e-1, 0.0, 0.0, 0.0],
+        [8.4457060015369423e-1, -1.1299064236484185e-1, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+    ];
+    /// the off-diagonal gamma_ij (the diagonal is GAMMA)
+    pub const GAMMA_IJ: [[f64; 4]; 4] = [
+        [0.0; 4],
+        [-8.7173304301691801e-1, 0.0, 0.0, 0.0],
+        [-9.0338057013044082e-1, 5.4180672388095326e-2, 0.0, 0.0],
+        [
+            2.4212380706095346e-1,
+            -1.2232505839045147,
+            5.4526025533510214e-1,
+            0.0,
+        ],
+    ];
+    pub const B: [f64; 4] = [
+        2.4212380706095346e-1,
+        -1.2232505839045147,
+        1.5452602553351020,
+        4.3586652150845900e-1,
+    ];
+    pub const B_HAT: [f64; 4] = [
+        3.7810903145819369e-1,
+        -9.6042292212423178e-2,
+        0.5,
+        2.1793326075422950e-1,
+    ];
+
+    /// The coefficients in the variables `u = Gamma k` (Hairer & Wanner, Solving ODEs II, IV.7), which need no
+    /// product with J: `(I - gamma h J) u_i = gamma (F(t + alpha_i h, y + h sum_j a_ij u_j) + gamma_i h F_t + sum_j
+    /// c_ij u_j)`, `y_new = y + h sum m_i u_i`, error `h sum (m_i - m_hat_i) u_i`.
+    pub struct Transformed {
+        pub a: [[f64; 4]; 4],
+        pub c: [[f64; 4]; 4],
+        /// alpha_i (stage times) and gamma_i (row sums of Gamma, for F_t)
+        pub alpha: [f64; 4],
+        pub gamma_i: [f64; 4],
+        pub m: [f64; 4],
+        pub m_err: [f64; 4],
+    }
+
+    pub fn transformed() -> Transformed {
+        // Gamma (lower triangular, diagonal GAMMA) and its inverse by forward substitution
+        let mut g = GAMMA_IJ;
+        for (i, row) in g.iter_mut().enumerate() {
+            row[i] = GAMMA;
+        }
+        let mut gi = [[0.0; 4]; 4];
+        for col in 0..4 {
+            for i in 0..4 {
+                let mut s = if i == col { 1.0 } else { 0.0 };
+                for j in 0..i {
+                    s -= g[i][j] * gi[j][col];
+                }
+                gi[i][col] = s / g[i][i];
+            }
+        }
+        let mut t = Transformed {
+            a: [[0.0; 4]; 4],
+            c: [[0.0; 4]; 4],
+            alpha: [0.0; 4],
+            gamma_i: [0.0; 4],
+            m: [0.0; 4],
+            m_err: [0.0; 4],
+        };
+        for i in 0..4 {
+            for j in 0..4 {
+                t.a[i][j] = (0..4).map(|l| ALPHA[i][l] * gi[l][j]).sum();
+                if j < i {
+                    t.c[i][j] = -gi[i][j];
+                }
+            }
+            t.alpha[i] = ALPHA[i].iter().sum();
+            t.gamma_i[i] = g[i].iter().sum();
+            t.m[i] = (0..4).map(|l| B[l] * gi[l][i]).sum();
+            t.m_err[i] = (0..4).map(|l| (B[l] - B_HAT[l]) * gi[l][i]).sum();
+        }
+        t
+    }
 }
 
 impl Default for Options {
@@ -65,6 +189,7 @@ impl Default for Options {
             jac_age_max: 20,
             max_steps: 5_000_000,
             fixed_step: None,
+            method: Method::Ros2,
         }
     }
 }
@@ -849,7 +974,11 @@ impl Ros2 {
     ) -> Result<(), IntegrationError> {
         let opts = self.opts;
         let (st, t_state) = (&mut self.stats, &mut self.t);
-        let gamma = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
+        // W = I - gamma h J
+        let gamma = match opts.method {
+            Method::Ros2 => 1.0 + std::f64::consts::FRAC_1_SQRT_2,
+            Method::Ros34pw2 => ros34pw2::GAMMA,
+        };
         let n = p.dim();
         assert_eq!(
             x.len(),
@@ -875,6 +1004,17 @@ impl Ros2 {
         let mut k1 = vec![0.0; n];
         let mut ft = vec![0.0; n];
         let mut k2 = vec![0.0; n];
+        // ROS34PW2's stages and coefficients
+        let tw = ros34pw2::transformed();
+        let mut u = match opts.method {
+            Method::Ros2 => Vec::new(),
+            Method::Ros34pw2 => vec![vec![0.0; n]; 4],
+        };
+        // the step-size controller's exponent, -1 / (embedded order + 1)
+        let expo = match opts.method {
+            Method::Ros2 => -0.5,
+            Method::Ros34pw2 => -1.0 / 3.0,
+        };
         let scale: Vec<f64> = (0..n).map(|i| p.atol(i, &opts)).collect();
         let mut t = t0;
         let mut h = fixed.map_or(opts.h_init, |(hf, _)| hf);
@@ -928,35 +1068,81 @@ impl Ros2 {
             let hf = h_fact; // the step uses the factorised h
             let lu_ref = lu.as_mut().unwrap();
             // the time derivative of F (for the wagon: track geometry and irregularities move under it), the
-            // non-autonomous terms of ROS2
+            // non-autonomous terms of the method
             st.rhs_evals += p.time_derivative(t, x, &f0, hf, &mut ft)?;
-            for i in 0..n {
-                tmp[i] = f0[i] + gamma * hf * ft[i];
-            }
-            lu_ref.solve(&tmp, &mut k1);
-            for i in 0..n {
-                y1[i] = x[i] + hf * k1[i];
-            }
-            let r = p.rhs(t + hf, &y1, &mut f1);
-            st.rhs_evals += 1;
+            // the stages: `ynew`, and the error estimate into `tmp` (before its filter)
+            let r = match opts.method {
+                Method::Ros2 => {
+                    for i in 0..n {
+                        tmp[i] = f0[i] + gamma * hf * ft[i];
+                    }
+                    lu_ref.solve(&tmp, &mut k1);
+                    for i in 0..n {
+                        y1[i] = x[i] + hf * k1[i];
+                    }
+                    let r = p.rhs(t + hf, &y1, &mut f1);
+                    st.rhs_evals += 1;
+                    if r.is_ok() {
+                        for i in 0..n {
+                            tmp[i] = f1[i] - 2.0 * k1[i] - gamma * hf * ft[i];
+                        }
+                        lu_ref.solve(&tmp, &mut k2);
+                        // the embedded estimate h/2 (k1 + k2)
+                        for i in 0..n {
+                            ynew[i] = x[i] + 1.5 * hf * k1[i] + 0.5 * hf * k2[i];
+                            tmp[i] = 0.5 * hf * (k1[i] + k2[i]);
+                        }
+                    }
+                    r
+                }
+                Method::Ros34pw2 => {
+                    let g = ros34pw2::GAMMA;
+                    let mut r = Ok(());
+                    for s in 0..4 {
+                        if s > 0 {
+                            for i in 0..n {
+                                y1[i] =
+                                    x[i] + hf * (0..s).map(|j| tw.a[s][j] * u[j][i]).sum::<f64>();
+                            }
+                            r = p.rhs(t + tw.alpha[s] * hf, &y1, &mut f1);
+                            st.rhs_evals += 1;
+                            if r.is_err() {
+                                break;
+                            }
+                        }
+                        let fs = if s == 0 { &f0 } else { &f1 };
+                        for i in 0..n {
+                            tmp[i] = g
+                                * (fs[i]
+                                    + tw.gamma_i[s] * hf * ft[i]
+                                    + (0..s).map(|j| tw.c[s][j] * u[j][i]).sum::<f64>());
+                        }
+                        lu_ref.solve(&tmp, &mut u[s]);
+                    }
+                    if r.is_ok() {
+                        for i in 0..n {
+                            let (mut dy, mut de) = (0.0, 0.0);
+                            for s in 0..4 {
+                                dy += tw.m[s] * u[s][i];
+                                de += tw.m_err[s] * u[s][i];
+                            }
+                            ynew[i] = x[i] + hf * dy;
+                            tmp[i] = hf * de;
+                        }
+                    }
+                    r
+                }
+            };
             let mut err = f64::INFINITY;
             let mut worst = 0usize;
             let mut ok_eval = r.is_ok();
             if ok_eval {
-                for i in 0..n {
-                    tmp[i] = f1[i] - 2.0 * k1[i] - gamma * hf * ft[i];
-                }
-                lu_ref.solve(&tmp, &mut k2);
-                // the embedded estimate h/2 (k1 + k2), filtered through W^-1 (Shampine 1982): stiff components that
-                // the L-stable method damps anyway do not cut the step
-                for i in 0..n {
-                    tmp[i] = 0.5 * hf * (k1[i] + k2[i]);
-                }
+                // the embedded estimate filtered through W^-1 (Shampine 1982): stiff components that the L-stable
+                // method damps anyway do not cut the step
                 lu_ref.solve(&tmp, &mut f1);
                 let mut s2 = 0.0;
                 let mut wmax = 0.0;
                 for i in 0..n {
-                    ynew[i] = x[i] + 1.5 * hf * k1[i] + 0.5 * hf * k2[i];
                     let e = f1[i];
                     let sc = scale[i] + opts.rtol * x[i].abs().max(ynew[i].abs());
                     let ratio = e / sc;
@@ -1015,7 +1201,7 @@ impl Ros2 {
                         value: *v,
                     });
                 }
-                let fac = (0.8 * err.max(1e-10).powf(-0.5)).clamp(0.2, 2.0);
+                let fac = (0.8 * err.max(1e-10).powf(expo)).clamp(0.2, 2.0);
                 // keep the factorised step unless it should grow by half or shrink: a new h costs a factorisation
                 h = if (1.0..1.5).contains(&fac) {
                     hf
@@ -1032,7 +1218,7 @@ impl Ros2 {
                     jac_age = usize::MAX;
                 }
                 let fac = if err.is_finite() {
-                    (0.9 * err.powf(-0.5)).clamp(0.1, 0.5)
+                    (0.9 * err.powf(expo)).clamp(0.1, 0.5)
                 } else {
                     0.25
                 };

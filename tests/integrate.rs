@@ -1,9 +1,9 @@
-//! ROS2 (src/integrate.rs) on problems with a known solution: the observed order of convergence with fixed steps,
+//! ROS2 and ROS34PW2 (src/integrate.rs) on problems with a known solution: the observed order of convergence with fixed steps,
 //! also with a wrong or stale Jacobian (ROS2 is a W-method), on a stiff non-autonomous problem (the F_t terms), and
 //! the global error of the adaptive mode against its tolerance.
 
 use nalgebra::{DMatrix, DVector};
-use threepiece::integrate::{DenseLu, IntegrationError, Options, Problem, Ros2};
+use threepiece::integrate::{DenseLu, IntegrationError, Method, Options, Problem, Ros2};
 
 /// Which matrix a problem hands out as its Jacobian.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -176,10 +176,18 @@ impl Problem for ProtheroRobinson {
 }
 
 /// Fixed steps of `h` from t = 0 to `t1`; the final state.
-fn fixed<P: Problem>(p: &mut P, x0: &[f64], t1: f64, h: f64, jac_age_max: usize) -> Vec<f64> {
+fn fixed<P: Problem>(
+    p: &mut P,
+    x0: &[f64],
+    t1: f64,
+    h: f64,
+    jac_age_max: usize,
+    method: Method,
+) -> Vec<f64> {
     let opts = Options {
         fixed_step: Some(h),
         jac_age_max,
+        method,
         ..Options::default()
     };
     let mut ros2 = Ros2::new(opts);
@@ -237,7 +245,7 @@ fn assert_order(what: &str, errs: &[f64], ord: &[f64], expected: f64, tol: f64) 
     }
 }
 
-fn oscillator_errors(jac: Jac, jac_age_max: usize) -> (Vec<f64>, Vec<f64>) {
+fn oscillator_errors(jac: Jac, jac_age_max: usize, method: Method) -> (Vec<f64>, Vec<f64>) {
     let t1 = 2.0;
     orders(
         320,
@@ -248,7 +256,7 @@ fn oscillator_errors(jac: Jac, jac_age_max: usize) -> (Vec<f64>, Vec<f64>) {
                 omega: 2.0 * std::f64::consts::PI,
                 jac,
             };
-            let x = fixed(&mut p, &[1.0, 0.0], t1, h, jac_age_max);
+            let x = fixed(&mut p, &[1.0, 0.0], t1, h, jac_age_max, method);
             let e = p.exact(t1);
             (x[0] - e[0]).abs().max((x[1] - e[1]).abs())
         },
@@ -256,7 +264,12 @@ fn oscillator_errors(jac: Jac, jac_age_max: usize) -> (Vec<f64>, Vec<f64>) {
     )
 }
 
-fn logistic_errors(n0: usize, jac: Jac, jac_age_max: usize) -> (Vec<f64>, Vec<f64>) {
+fn logistic_errors(
+    n0: usize,
+    jac: Jac,
+    jac_age_max: usize,
+    method: Method,
+) -> (Vec<f64>, Vec<f64>) {
     let t1 = 3.0;
     orders(
         n0,
@@ -267,21 +280,21 @@ fn logistic_errors(n0: usize, jac: Jac, jac_age_max: usize) -> (Vec<f64>, Vec<f6
                 y0: 0.1,
                 jac,
             };
-            let x = fixed(&mut p, &[0.1], t1, h, jac_age_max);
+            let x = fixed(&mut p, &[0.1], t1, h, jac_age_max, method);
             (x[0] - p.exact(t1)).abs()
         },
         t1,
     )
 }
 
-fn prothero_robinson_errors(lambda: f64, ft: Ft) -> (Vec<f64>, Vec<f64>) {
+fn prothero_robinson_errors(lambda: f64, ft: Ft, method: Method) -> (Vec<f64>, Vec<f64>) {
     let t1 = 2.0;
     orders(
         20,
         5,
         |h| {
             let mut p = ProtheroRobinson { lambda, ft };
-            let x = fixed(&mut p, &[g(0.0)[0]], t1, h, 1);
+            let x = fixed(&mut p, &[g(0.0)[0]], t1, h, 1, method);
             (x[0] - g(t1)[0]).abs()
         },
         t1,
@@ -290,7 +303,7 @@ fn prothero_robinson_errors(lambda: f64, ft: Ft) -> (Vec<f64>, Vec<f64>) {
 
 #[test]
 fn second_order_on_a_damped_oscillator() {
-    let (errs, ord) = oscillator_errors(Jac::Exact, 1);
+    let (errs, ord) = oscillator_errors(Jac::Exact, 1, Method::Ros2);
     assert_order("oscillator, exact J", &errs, &ord, 2.0, 0.2);
     // and converging to the closed form, not to something else
     assert!(errs[errs.len() - 1] < 1e-4, "{}", fmt(&errs, "e"));
@@ -298,7 +311,7 @@ fn second_order_on_a_damped_oscillator() {
 
 #[test]
 fn second_order_on_the_logistic_equation() {
-    let (errs, ord) = logistic_errors(60, Jac::Exact, 1);
+    let (errs, ord) = logistic_errors(60, Jac::Exact, 1, Method::Ros2);
     assert_order("logistic, exact J every step", &errs, &ord, 2.0, 0.2);
     assert!(errs[errs.len() - 1] < 1e-5, "{}", fmt(&errs, "e"));
 }
@@ -307,14 +320,14 @@ fn second_order_on_the_logistic_equation() {
 /// the error constant.
 #[test]
 fn second_order_with_a_wrong_or_stale_jacobian() {
-    let (errs, ord) = oscillator_errors(Jac::Diagonal, 1);
+    let (errs, ord) = oscillator_errors(Jac::Diagonal, 1, Method::Ros2);
     assert_order("oscillator, diagonal of J", &errs, &ord, 2.0, 0.2);
-    let (errs, ord) = oscillator_errors(Jac::Scaled(0.3), 1);
+    let (errs, ord) = oscillator_errors(Jac::Scaled(0.3), 1, Method::Ros2);
     assert_order("oscillator, 0.3 J", &errs, &ord, 2.0, 0.2);
     // the Jacobian of t = 0 for the whole run (never renewed)
-    let (errs, ord) = logistic_errors(240, Jac::Exact, usize::MAX);
+    let (errs, ord) = logistic_errors(240, Jac::Exact, usize::MAX, Method::Ros2);
     assert_order("logistic, J(0) throughout", &errs, &ord, 2.0, 0.2);
-    let (errs, ord) = logistic_errors(240, Jac::Scaled(-1.0), 1);
+    let (errs, ord) = logistic_errors(240, Jac::Scaled(-1.0), 1, Method::Ros2);
     assert_order("logistic, -J", &errs, &ord, 2.0, 0.2);
 }
 
@@ -325,7 +338,7 @@ fn second_order_with_a_wrong_or_stale_jacobian() {
 fn prothero_robinson_needs_the_time_derivative() {
     for lambda in [0.01, 1e5] {
         for ft in [Ft::Exact, Ft::Difference] {
-            let (errs, ord) = prothero_robinson_errors(lambda, ft);
+            let (errs, ord) = prothero_robinson_errors(lambda, ft, Method::Ros2);
             assert_order(
                 &format!("Prothero-Robinson lambda {lambda:e}, F_t {ft:?}"),
                 &errs,
@@ -336,7 +349,7 @@ fn prothero_robinson_needs_the_time_derivative() {
         }
     }
     // non-stiff, F_t does not matter for the order (a W-method: t as a state whose column of J is left out)
-    let (errs, ord) = prothero_robinson_errors(0.01, Ft::Zero);
+    let (errs, ord) = prothero_robinson_errors(0.01, Ft::Zero, Method::Ros2);
     assert_order(
         "Prothero-Robinson lambda 1e-2, no F_t",
         &errs,
@@ -345,7 +358,7 @@ fn prothero_robinson_needs_the_time_derivative() {
         0.2,
     );
     // stiff, first order without it
-    let (errs, ord) = prothero_robinson_errors(1e5, Ft::Zero);
+    let (errs, ord) = prothero_robinson_errors(1e5, Ft::Zero, Method::Ros2);
     assert_order(
         "Prothero-Robinson lambda 1e5, no F_t",
         &errs,
@@ -355,10 +368,53 @@ fn prothero_robinson_needs_the_time_derivative() {
     );
 }
 
+/// ROS34PW2 (Rang & Angermann 2005): third order with the exact Jacobian, and with a wrong or stale one (a
+/// W-method); on stiff Prothero-Robinson it converges without losing more than one order.
+#[test]
+fn ros34pw2_is_third_order_with_any_jacobian() {
+    let m = Method::Ros34pw2;
+    let (errs, ord) = oscillator_errors(Jac::Exact, 1, m);
+    assert_order("ROS34PW2 oscillator, exact J", &errs, &ord, 3.0, 0.2);
+    assert!(errs[errs.len() - 1] < 1e-7, "{}", fmt(&errs, "e"));
+    let (errs, ord) = oscillator_errors(Jac::Diagonal, 1, m);
+    assert_order("ROS34PW2 oscillator, diagonal of J", &errs, &ord, 3.0, 0.2);
+    let (errs, ord) = oscillator_errors(Jac::Scaled(0.3), 1, m);
+    assert_order("ROS34PW2 oscillator, 0.3 J", &errs, &ord, 3.0, 0.2);
+    let (errs, ord) = logistic_errors(60, Jac::Exact, 1, m);
+    assert_order("ROS34PW2 logistic, exact J", &errs, &ord, 3.0, 0.2);
+    let (errs, ord) = logistic_errors(240, Jac::Exact, usize::MAX, m);
+    assert_order("ROS34PW2 logistic, J(0) throughout", &errs, &ord, 3.0, 0.2);
+    let (errs, ord) = prothero_robinson_errors(0.01, Ft::Exact, m);
+    assert_order(
+        "ROS34PW2 Prothero-Robinson lambda 1e-2",
+        &errs,
+        &ord,
+        3.0,
+        0.2,
+    );
+    // stiff (lambda h from 2e3 to 1e4): observed second order, with errors 2e-9 .. 2e-12, three orders of magnitude
+    // below the non-stiff ones at the same steps (measured once; the stiff error term carries 1/lambda)
+    let (errs, ord) = prothero_robinson_errors(1e5, Ft::Exact, m);
+    assert_order(
+        "ROS34PW2 Prothero-Robinson lambda 1e5",
+        &errs,
+        &ord,
+        2.0,
+        0.2,
+    );
+    assert!(errs[0] < 1e-8, "{}", fmt(&errs, "e"));
+}
+
 /// The adaptive mode: the global error at the end of the logistic growth is within a small factor of rtol, and
-/// falls with it.
+/// falls with it; for both methods.
 #[test]
 fn adaptive_mode_meets_its_tolerance() {
+    for method in [Method::Ros2, Method::Ros34pw2] {
+        adaptive_meets_tolerance(method);
+    }
+}
+
+fn adaptive_meets_tolerance(method: Method) {
     let mut prev = f64::INFINITY;
     for rtol in [1e-3, 1e-4, 1e-5, 1e-6] {
         let mut p = Logistic {
@@ -371,6 +427,7 @@ fn adaptive_mode_meets_its_tolerance() {
             atol_pos: 1e-3 * rtol,
             h_init: 1e-3,
             h_max: 1.0,
+            method,
             ..Options::default()
         };
         let mut ros2 = Ros2::new(opts);
@@ -382,15 +439,18 @@ fn adaptive_mode_meets_its_tolerance() {
         assert!((4.0..4.0 * 1.25).contains(&t), "ends at {t}");
         let err = (x[0] - p.exact(t)).abs() / p.exact(t);
         eprintln!(
-            "rtol {rtol:e}: relative global error {err:.3e} ({:.2} rtol) in {} steps, {} rejected",
+            "{method:?} rtol {rtol:e}: relative global error {err:.3e} ({:.2} rtol) in {} steps, {} rejected",
             err / rtol,
             st.steps,
             st.rejected
         );
-        assert!(err <= rtol, "rtol {rtol:e}: global error {err:e}");
+        assert!(
+            err <= rtol,
+            "{method:?} rtol {rtol:e}: global error {err:e}"
+        );
         assert!(
             err < 0.5 * prev,
-            "rtol {rtol:e}: error {err:e} after {prev:e}"
+            "{method:?} rtol {rtol:e}: error {err:e} after {prev:e}"
         );
         prev = err;
     }

@@ -205,6 +205,9 @@ pub struct RunArgs {
     /// fewer steps, 1.4-1.6 times larger differences from a tight run (README "Speed and accuracy")
     #[arg(long)]
     pub energy_norm: bool,
+    /// the Rosenbrock W-method: `ros2` (2 stages, order 2; the default) or `ros34pw2` (4 stages, order 3)
+    #[arg(long, default_value = "ros2")]
+    pub integrator: threepiece::integrate::Method,
 }
 
 #[derive(clap::Args)]

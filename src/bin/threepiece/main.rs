@@ -52,6 +52,7 @@ fn run(cli: Cli) -> Result<()> {
                     rtol: None,
                     jac_age: None,
                     energy_norm: false,
+                    integrator: threepiece::integrate::Method::Ros2,
                 };
                 if let Err(e) = run_case(&args) {
                     eprintln!("threepiece: error: {e:#}");
@@ -320,6 +321,7 @@ fn run_case(a: &RunArgs) -> Result<()> {
         opts.jac_age_max = a;
     }
     opts.energy_norm = a.energy_norm;
+    opts.method = a.integrator;
     let settings = study::run::RunSettings {
         distance_m: distance,
         options: opts,
