@@ -16,7 +16,7 @@
 
 use crate::contact::creep::CreepLaw;
 use crate::contact::table::{ContactTable, TableError};
-use crate::contact::wheel::{Side, WheelContact, WheelInput};
+use crate::contact::wheel::{Side, WheelContact, WheelInput, WheelOutput};
 use crate::equilibrium::{self, EquilibriumError, StandIns};
 use crate::friction::{ElementJac, FrictionParams, Mode, Vec2};
 use crate::layout::{comp, param, ElementLayout, N_DOF, N_ELEMENTS, N_PARAMS};
@@ -183,6 +183,10 @@ pub struct System {
     pub ramp: Option<Ramp>,
     /// when set, [`System::jacobian`] linearises the friction elements this way instead of evaluating their laws
     pub linear: Option<LinearElements>,
+    /// [`System::jacobian`] takes the wheel/rail forces' derivatives by central differences in all 12 of each
+    /// wheelset's coordinates (false, the default: by the chain rule in all but the shift and the yaw, whose
+    /// contact table moves); the independent check of the chain rule
+    pub contact_jacobian_by_differences: bool,
     wagon: Wagon,
     model: Model,
     ws: Workspace,
@@ -308,6 +312,82 @@ fn adapter_jac(
 
 /// The rows a wedge's forces act on, relative to its first component, in the order of `WedgeEval::force` (and of its
 /// inputs).
+/// One wheel's contact evaluated at a state ([`System`]'s `wheelset_wheels`): the contact law's outputs, the
+/// contact's geometry from the table (held in the Jacobian's analytic columns) and the normal force with damping.
+#[derive(Debug, Clone, Copy)]
+struct WheelEval {
+    /// the wheel's first element row
+    base: usize,
+    /// +1 left, -1 right
+    sgn: f64,
+    /// cos of the table's contact angle, which projects the vertical approach on the normal
+    cos_d: f64,
+    /// sin and cos of the contact angle that turns the contact frame's forces into the track frame
+    sd: f64,
+    cd: f64,
+    speed: f64,
+    /// the normal force with the contact damping, not below 0
+    normal: f64,
+    /// the Hertz force (`o.normal`) is positive: the damping acts
+    hertz_contact: bool,
+    /// the contact point's offset from the nominal one (track frame)
+    arm: [f64; 3],
+    /// the contact law's outputs, with the Hertz normal force that the creep forces take
+    o: WheelOutput,
+}
+
+impl WheelEval {
+    /// The force on the wheel in the track frame: normal + creep (Fx along x, Fy along the contact lateral).
+    fn force(&self) -> [f64; 3] {
+        let f = &self.o.forces;
+        [
+            f.fx,
+            f.fy * self.cd - self.normal * self.sgn * self.sd,
+            self.normal * self.cd + f.fy * self.sgn * self.sd,
+        ]
+    }
+
+    /// The derivatives of [`WheelEval::force`] and of the spin moment along a change of the state that leaves the
+    /// contact table where it is (not the shift, not the yaw when the table has a yaw dimension): `dpen` and
+    /// `dpen_rate` of the penetration and its rate, `dv` of the wheel's (vx, vy) at the contact, `dyaw` and
+    /// `dyaw_rate` of the wheelset's yaw. The chain rule through the Hertz slope, the contact damping, the
+    /// creepages (linear in these velocities and the yaw, [`crate::contact::creep::WheelKinematics::creepages`])
+    /// and the creep law's derivatives in (xi_x, xi_y, spin, N).
+    fn derivative(
+        &self,
+        dpen: f64,
+        dpen_rate: f64,
+        dv: [f64; 2],
+        dyaw: f64,
+        dyaw_rate: f64,
+        contact_damping: f64,
+    ) -> ([f64; 3], f64) {
+        let dn_hertz = self.o.dnormal_dpen * dpen;
+        let dn = if self.normal > 0.0 {
+            dn_hertz + contact_damping * dpen_rate * self.hertz_contact as u8 as f64
+        } else {
+            0.0
+        };
+        let v = self.speed;
+        let ca = self.cd;
+        let dxi = nalgebra::Vector4::new(
+            dv[0] / v,
+            (dv[1] - v * dyaw) / (v * ca),
+            dyaw_rate * ca / v,
+            dn_hertz,
+        );
+        let df = self.o.forces.jac * dxi;
+        (
+            [
+                df[0],
+                df[1] * self.cd - dn * self.sgn * self.sd,
+                dn * self.cd + df[1] * self.sgn * self.sd,
+            ],
+            df[2],
+        )
+    }
+}
+
 const WEDGE_FORCE_ROWS: [usize; 4] = [
     comp::WEDGE_DX_INNER,
     comp::WEDGE_DX_OUTER,
@@ -435,6 +515,7 @@ impl System {
             cfg,
             linear: None,
             ramp: None,
+            contact_jacobian_by_differences: false,
             wagon,
             model: Model {
                 contact,
@@ -651,20 +732,18 @@ impl System {
             })
     }
 
-    /// The wheel/rail generalised forces of wheelset `ws` (both wheels) at its coordinates, added into `out`
-    /// (length N_DOF); uses self.ws.e / self.ws.e_dot / self.ws.g, which must be current for that q.
-    #[allow(clippy::too_many_arguments)] // the state, the track and the output buffer of one evaluation
-    fn wheelset_contact(
-        &mut self,
+    /// Both wheels of wheelset `ws` evaluated at its coordinates: the contact law's outputs and what the generalised
+    /// forces and their derivatives need. Uses self.ws.e / self.ws.e_dot, which must be current for that q.
+    #[allow(clippy::too_many_arguments)] // the state and the track of one evaluation
+    fn wheelset_wheels(
+        &self,
         t: f64,
         ws: usize,
         ti: &TrackInputs,
         q: &[f64],
         qd: &[f64],
-        out: &mut [f64],
-        observe: bool,
         table: Option<&crate::contact::table::Interpolated>,
-    ) -> Result<(), SystemError> {
+    ) -> Result<[WheelEval; 2], SystemError> {
         let b = self.model.wheelset_body[ws];
         let qd_ws = &qd[6 * b..6 * b + 6];
         let s_ws = self.station(b, t);
@@ -682,9 +761,14 @@ impl System {
         let droll = (q[6 * b + 3] - eqr)
             - (tab.roll.0 - self.model.table_ref.1)
             - rails.cross_level() / (2.0 * b0);
-        for (k, side) in [(0usize, Side::Left), (1usize, Side::Right)] {
+        let speed = self.speed_at(t);
+        Ok([0usize, 1].map(|k| {
+            let (side, sgn) = if k == 0 {
+                (Side::Left, 1.0)
+            } else {
+                (Side::Right, -1.0)
+            };
             let w = 2 * ws + k;
-            let sgn = if k == 0 { 1.0 } else { -1.0 };
             let base = self.model.layout.wheels[w];
             // the dynamic penetration along the contact normal (paper eq. 14): the wheel's vertical position below
             // its rigid contact configuration, projected on the normal (a vertical approach dz closes the normal gap
@@ -702,7 +786,7 @@ impl System {
                 y: y_rel,
                 static_load: self.model.static_load[w],
                 penetration: pen,
-                speed: self.speed_at(t),
+                speed,
                 r0,
                 vx: self.ws.e_dot[base + comp::WHEEL_CX],
                 vy: self.ws.e_dot[base + comp::WHEEL_CY],
@@ -714,38 +798,74 @@ impl System {
             // the table was looked up for this wheelset at its shift and yaw (inp.y, inp.yaw) above
             let o = self.model.contact.eval_at(&inp, &tab);
             let (sd, cd) = o.contact.angle.0.sin_cos();
+            // the Hertz force o.normal (which the creep forces take) plus the contact damping while in contact
+            let hertz_contact = o.normal > 0.0;
             let normal = (o.normal
-                + self.cfg.contact_damping * pen_rate * (o.normal > 0.0) as u8 as f64)
+                + self.cfg.contact_damping * pen_rate * hertz_contact as u8 as f64)
                 .max(0.0);
-            let o = crate::contact::wheel::WheelOutput { normal, ..o };
-            // force on the wheel in the track frame: normal + creep (Fx along x, Fy along the contact lateral)
-            let fvec = [
-                o.forces.fx,
-                o.forces.fy * cd - o.normal * sgn * sd,
-                o.normal * cd + o.forces.fy * sgn * sd,
-            ];
-            // G' F on the rows of the contact point
-            for (c, fc) in fvec.iter().enumerate() {
-                self.g_row_t_add(base + c, *fc, out);
+            WheelEval {
+                base,
+                sgn,
+                cos_d,
+                sd,
+                cd,
+                speed,
+                normal,
+                hertz_contact,
+                // the force acts at the table's contact point, not at the nominal one (+-b0, -r0) whose rows of G
+                // carry it: the offset (0, dy, -(r - r0)) in the track frame (small wheelset angles), and with a
+                // yaw table ahead of the wheel's centre by the flange lead x
+                arm: [
+                    o.contact.x.0,
+                    (o.contact.y.0 - y_rel) - sgn * b0,
+                    -(o.contact.radius.0 - r0),
+                ],
+                o,
             }
-            // spin moment about the contact normal: yaw and pitch components
-            out[6 * b + 5] += o.forces.mz * cd;
-            out[6 * b + 4] += -o.forces.mz * sgn * sd;
-            // the force acts at the table's contact point, not at the nominal one (+-b0, -r0) whose rows of G
-            // carried it: add the moment of the offset (0, dy, -(r - r0)) in the track frame (small wheelset
-            // angles), to roll, spin (pitch) and yaw
-            // (and, with a yaw table, ahead of the wheel's centre by the flange lead x)
-            let (dx_c, dy_c, dz_c) = (
-                o.contact.x.0,
-                (o.contact.y.0 - y_rel) - sgn * b0,
-                -(o.contact.radius.0 - r0),
-            );
-            out[6 * b + 3] += dy_c * fvec[2] - dz_c * fvec[1];
-            out[6 * b + 4] += dz_c * fvec[0] - dx_c * fvec[2];
-            out[6 * b + 5] += dx_c * fvec[1] - dy_c * fvec[0];
+        }))
+    }
+
+    /// Adds one wheel's generalised forces into `out` (length N_DOF) for the force on the wheel `fvec` in the
+    /// track frame (creep Fx along x; lateral and vertical from the normal force and the creep Fy along the contact
+    /// lateral) and the spin moment `mz` about the contact normal; linear in (fvec, mz) at the wheel's geometry, so
+    /// it also adds their derivatives.
+    fn add_wheel_forces(&self, b: usize, w: &WheelEval, fvec: [f64; 3], mz: f64, out: &mut [f64]) {
+        // G' F on the rows of the contact point
+        for (c, fc) in fvec.iter().enumerate() {
+            self.g_row_t_add(w.base + c, *fc, out);
+        }
+        // spin moment about the contact normal: yaw and pitch components
+        out[6 * b + 5] += mz * w.cd;
+        out[6 * b + 4] += -mz * w.sgn * w.sd;
+        // the moment of the contact point's offset to roll, spin (pitch) and yaw
+        let [dx_c, dy_c, dz_c] = w.arm;
+        out[6 * b + 3] += dy_c * fvec[2] - dz_c * fvec[1];
+        out[6 * b + 4] += dz_c * fvec[0] - dx_c * fvec[2];
+        out[6 * b + 5] += dx_c * fvec[1] - dy_c * fvec[0];
+    }
+
+    /// The wheel/rail generalised forces of wheelset `ws` (both wheels) at its coordinates, added into `out`
+    /// (length N_DOF); uses self.ws.e / self.ws.e_dot / self.ws.g, which must be current for that q.
+    #[allow(clippy::too_many_arguments)] // the state, the track and the output buffer of one evaluation
+    fn wheelset_contact(
+        &mut self,
+        t: f64,
+        ws: usize,
+        ti: &TrackInputs,
+        q: &[f64],
+        qd: &[f64],
+        out: &mut [f64],
+        observe: bool,
+        table: Option<&crate::contact::table::Interpolated>,
+    ) -> Result<(), SystemError> {
+        let b = self.model.wheelset_body[ws];
+        let wheels = self.wheelset_wheels(t, ws, ti, q, qd, table)?;
+        for (k, w) in wheels.iter().enumerate() {
+            let fvec = w.force();
+            self.add_wheel_forces(b, w, fvec, w.o.forces.mz, out);
             if observe {
-                self.observed.wheel_y[w] = fvec[1];
-                self.observed.wheel_q[w] = fvec[2];
+                self.observed.wheel_y[2 * ws + k] = fvec[1];
+                self.observed.wheel_q[2 * ws + k] = fvec[2];
             }
         }
         Ok(())
@@ -897,8 +1017,9 @@ impl System {
         Ok(())
     }
 
-    /// Jacobian dF/dx (dense), from the generated df/dq, df/dqd, the element derivatives through G, and
-    /// central differences of each wheelset's contact forces in its own 12 coordinates.
+    /// Jacobian dF/dx (dense), from the generated df/dq, df/dqd, the element derivatives through G, and each
+    /// wheelset's contact forces in its own 12 coordinates: central differences in the shift and the yaw (the
+    /// contact table moves), the chain rule in the others.
     pub fn jacobian(
         &mut self,
         t: f64,
@@ -1066,11 +1187,14 @@ impl System {
                 &self.model.fr_cols[18 + k],
             );
         }
-        // wheel/rail contact: central differences in each wheelset's 12 coordinates of the contact forces alone.
-        // The wheel elements move with G's columns (e_dot = G qd holds exactly in qd, e to first order in q), so
-        // the wagon's elements are not evaluated again; G itself is held at the state (the term dG/dq' f_e, the
+        // wheel/rail contact, in each wheelset's 12 coordinates. G is held at the state (the term dG/dq' f_e, the
         // geometric stiffness of the contact forces' directions, is left out, as in the equilibrium's Jacobian).
+        // - the shift and the yaw move the contact table: central differences of the contact forces alone. The
+        //   wheel elements move with G's columns (e_dot = G qd holds exactly in qd, e to first order in q), so the
+        //   wagon's elements are not evaluated again;
+        // - the other 10 hold the table: the chain rule ([`WheelEval::derivative`]) from one evaluation.
         let (e0, ed0) = (self.ws.e, self.ws.e_dot);
+        let cd = self.cfg.contact_damping;
         for ws in 0..4 {
             let b = self.model.wheelset_body[ws];
             let wheels = [
@@ -1080,10 +1204,40 @@ impl System {
             // the table at the state: the differences in any coordinate but the shift and the yaw look up the same
             let rails = self.cfg.irregularities.rails(self.station(b, t));
             let tab0 = self.wheelset_table(ws, t, &rails, &q)?;
+            let at_state = self.wheelset_wheels(t, ws, &ti, &q, &qd, Some(&tab0))?;
             for col in (6 * b..6 * b + 6).chain(N_DOF + 6 * b..N_DOF + 6 * b + 6) {
-                let h = if col < N_DOF { 1e-7 } else { 1e-6 };
-                let same_table = col != 6 * b + 1 && col != 6 * b + 5;
+                let moves_table = col == 6 * b + 1 || col == 6 * b + 5;
                 let gcol = if col < N_DOF { col } else { col - N_DOF };
+                if !moves_table && !self.contact_jacobian_by_differences {
+                    // the direction's unit change of z and roll, and of the wheel rows through G's column
+                    let (uz, ur) = (
+                        (gcol == 6 * b + 2) as u8 as f64,
+                        (gcol == 6 * b + 3) as u8 as f64,
+                    );
+                    let mut d = [0.0; N_DOF];
+                    for w in &at_state {
+                        let dgap = -(uz + w.sgn * self.model.b0 * ur) * w.cos_d;
+                        let g = |c: usize| gd[(w.base + c, gcol)];
+                        let (df, dmz) = if col < N_DOF {
+                            w.derivative(dgap, 0.0, [0.0; 2], g(comp::WHEEL_YAW), 0.0, cd)
+                        } else {
+                            w.derivative(
+                                0.0,
+                                dgap,
+                                [g(comp::WHEEL_CX), g(comp::WHEEL_CY)],
+                                0.0,
+                                g(comp::WHEEL_YAW),
+                                cd,
+                            )
+                        };
+                        self.add_wheel_forces(b, w, df, dmz, &mut d);
+                    }
+                    for i in 6 * b..6 * b + 6 {
+                        jac[(N_DOF + i, col)] += d[i] / m[i];
+                    }
+                    continue;
+                }
+                let h = if col < N_DOF { 1e-7 } else { 1e-6 };
                 let mut fp = [0.0; N_DOF];
                 let mut fm = [0.0; N_DOF];
                 for (sgn, out) in [(1.0, &mut fp), (-1.0, &mut fm)] {
@@ -1114,7 +1268,7 @@ impl System {
                         &xqd,
                         out,
                         false,
-                        same_table.then_some(&tab0),
+                        (!moves_table).then_some(&tab0),
                     )?;
                 }
                 for i in 6 * b..6 * b + 6 {

@@ -377,6 +377,80 @@ fn system_jacobian_equals_finite_differences_of_the_right_hand_side() {
     );
 }
 
+/// The wheel/rail part of the Jacobian by the chain rule (the contact law's own derivatives: Hertz slope, contact
+/// damping, creepages, creep law in (xi, N)) equals central differences of the same contact forces, in each
+/// wheelset's 10 coordinates that hold the contact table; at a loaded, moving state and with the contact forces
+/// saturated or not (the state 0.6 s into a cross-level irregularity, and the equilibrium).
+#[test]
+fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
+    use threepiece::contact::creep::CreepLaw;
+    use threepiece::system::{System, SystemConfig, N_X};
+    let text = "case = \"jac\"\nspeed_m_s = 20.0\ndistance_m = 30.0\n[irregularity]\ntype = \"sinusoidal\"\ncomponent = \"crosslevel\"\namplitude_mm = 12.0\nwavelength_m = 8.0\nstart_m = 10.0\ncycles = 4\n";
+    let sc = scenario(text);
+    let cfg = SystemConfig {
+        params: sc.params.clone(),
+        friction: sc.friction,
+        table: table(),
+        creep_law: CreepLaw::ShenHedrickElkins,
+        wheel_rail_mu: 0.3,
+        track: sc.track.clone(),
+        irregularities: sc.irregularities.clone(),
+        speed: sc.speed,
+        start: 0.0,
+        contact_damping: simulate::CONTACT_DAMPING,
+    };
+    let (mut sys, x0) = System::new(cfg).unwrap();
+    let mut x = x0.clone();
+    threepiece::integrate::integrate(
+        &mut sys,
+        &mut x,
+        0.0,
+        0.6,
+        1.0,
+        &Options::default(),
+        |_, _, _| {},
+    )
+    .unwrap();
+    for (t, x) in [(0.0, &x0), (0.6, &x)] {
+        let mut chain = nalgebra::DMatrix::zeros(N_X, N_X);
+        let mut diff = nalgebra::DMatrix::zeros(N_X, N_X);
+        sys.contact_jacobian_by_differences = false;
+        sys.jacobian(t, x, &mut chain).unwrap();
+        sys.contact_jacobian_by_differences = true;
+        sys.jacobian(t, x, &mut diff).unwrap();
+        sys.contact_jacobian_by_differences = false;
+        let mut worst: f64 = 0.0;
+        let mut largest: f64 = 0.0;
+        // the wheelsets' rows (layout::WHEELSETS) and their columns
+        for &b in &threepiece::layout::WHEELSETS {
+            for r in (66 + 6 * b)..(66 + 6 * b + 6) {
+                let scale = diff.row(r).amax().max(1.0);
+                for c in (6 * b..6 * b + 6).chain(66 + 6 * b..66 + 6 * b + 6) {
+                    worst = worst.max((chain[(r, c)] - diff[(r, c)]).abs() / scale);
+                    largest = largest.max(diff[(r, c)].abs() / scale);
+                }
+            }
+        }
+        eprintln!("t = {t}: largest relative difference {worst:.3e}");
+        assert!(largest > 0.5, "the compared block is empty");
+        assert!(
+            worst < 1e-6,
+            "t = {t}: chain rule against differences: largest relative difference {worst:e}"
+        );
+        // and everything else is the same matrix
+        let (mut rest, mut rest_d) = (chain.clone(), diff.clone());
+        for &b in &threepiece::layout::WHEELSETS {
+            for r in (66 + 6 * b)..(66 + 6 * b + 6) {
+                for c in (6 * b..6 * b + 6).chain(66 + 6 * b..66 + 6 * b + 6) {
+                    rest[(r, c)] = 0.0;
+                    rest_d[(r, c)] = 0.0;
+                }
+            }
+        }
+        assert_eq!(rest, rest_d);
+    }
+}
+
 /// history.parquet holds the same columns and values as history.csv: read back with the parquet crate's reader,
 /// and, where `THREEPIECE_PYARROW=1` (CI installs pyarrow), with pandas/pyarrow, an independent implementation.
 #[test]
