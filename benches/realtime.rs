@@ -58,16 +58,33 @@ fn main() {
         "baseline_rhs_us,{:.3}",
         t.elapsed().as_secs_f64() * 1e6 / n as f64
     );
-    // and one Jacobian there
+    // and one Jacobian there: the contact part by the chain rule (the default) and by central differences in all
+    // 12 coordinates of each wheelset, interleaved over 5 rounds
     let mut jac = nalgebra::DMatrix::zeros(N_X, N_X);
-    let t = Instant::now();
     let nj = 2_000;
-    for k in 0..nj {
-        sys.jacobian(1e-6 * k as f64, &x, &mut jac).unwrap();
+    let (mut chain, mut diff) = (Vec::new(), Vec::new());
+    for _ in 0..5 {
+        for by_differences in [false, true] {
+            sys.contact_jacobian_by_differences = by_differences;
+            let t = Instant::now();
+            for k in 0..nj {
+                sys.jacobian(1e-6 * k as f64, &x, &mut jac).unwrap();
+            }
+            let us = t.elapsed().as_secs_f64() * 1e6 / nj as f64;
+            if by_differences {
+                diff.push(us)
+            } else {
+                chain.push(us)
+            };
+        }
     }
+    sys.contact_jacobian_by_differences = false;
+    let ratios: Vec<f64> = chain.iter().zip(&diff).map(|(c, d)| c / d).collect();
+    println!("baseline_jacobian_us,{:.3}", median(chain));
     println!(
-        "baseline_jacobian_us,{:.3}",
-        t.elapsed().as_secs_f64() * 1e6 / nj as f64
+        "jacobian_contact_by_differences_us,{:.3},chain_rule_ratio,{:.3}",
+        median(diff),
+        median(ratios)
     );
     let opts = Options::default();
     let mut walls = Vec::new();

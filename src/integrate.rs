@@ -89,6 +89,7 @@ impl std::str::FromStr for Method {
 
 /// ROS34PW2 in the form `(I - gamma h J) k_i = F(t + alpha_i h, y + h sum_j alpha_ij k_j) + h J sum_j gamma_ij k_j
 /// + gamma_i h F_t`, `y_new = y + h sum b_i k_i`, embedded `b_hat` (Rang & Angermann 2005).
+#[allow(clippy::excessive_precision)] // the coefficients with the digits the paper gives
 mod ros34pw2 {
     pub const GAMMA: f64 = 4.3586652150845900e-1;
     pub const ALPHA: [[f64; 4]; 4] = [
