@@ -377,14 +377,46 @@ fn system_jacobian_equals_finite_differences_of_the_right_hand_side() {
     );
 }
 
+/// The largest difference between the wheel/rail part of the Jacobian by the chain rule and by differences
+/// (relative to each row's largest entry, over the wheelsets' rows and columns), after checking that the rest of
+/// the matrix is the same.
+fn contact_jacobian_difference(sys: &mut threepiece::system::System, t: f64, x: &[f64]) -> f64 {
+    use threepiece::system::N_X;
+    let mut chain = nalgebra::DMatrix::zeros(N_X, N_X);
+    let mut diff = nalgebra::DMatrix::zeros(N_X, N_X);
+    sys.contact_jacobian_by_differences = false;
+    sys.jacobian(t, x, &mut chain).unwrap();
+    sys.contact_jacobian_by_differences = true;
+    sys.jacobian(t, x, &mut diff).unwrap();
+    sys.contact_jacobian_by_differences = false;
+    let (mut worst, mut largest) = (0.0f64, 0.0f64);
+    let (mut rest, mut rest_d) = (chain.clone(), diff.clone());
+    // the wheelsets' rows and their columns
+    for &b in &threepiece::layout::WHEELSETS {
+        for r in (66 + 6 * b)..(66 + 6 * b + 6) {
+            let scale = diff.row(r).amax().max(1.0);
+            for c in (6 * b..6 * b + 6).chain(66 + 6 * b..66 + 6 * b + 6) {
+                worst = worst.max((chain[(r, c)] - diff[(r, c)]).abs() / scale);
+                largest = largest.max(diff[(r, c)].abs() / scale);
+                rest[(r, c)] = 0.0;
+                rest_d[(r, c)] = 0.0;
+            }
+        }
+    }
+    assert!(largest > 0.5, "the compared block is empty");
+    assert_eq!(rest, rest_d, "the Jacobian outside the contact block");
+    worst
+}
+
 /// The wheel/rail part of the Jacobian by the chain rule (the contact law's own derivatives: Hertz slope, contact
 /// damping, creepages, creep law in (xi, N)) equals central differences of the same contact forces, in each
-/// wheelset's 10 coordinates that hold the contact table; at a loaded, moving state and with the contact forces
-/// saturated or not (the state 0.6 s into a cross-level irregularity, and the equilibrium).
+/// wheelset's 10 coordinates that hold the contact table: at the loaded wagon's equilibrium, 0.6 s into a
+/// cross-level irregularity (both within 1e-6 of each row's largest entry), and on the empty wagon hunting at
+/// 30 m/s (case 4.4, flange contact, creep forces saturated; within 2e-4, the differences' truncation error).
 #[test]
 fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
     use threepiece::contact::creep::CreepLaw;
-    use threepiece::system::{System, SystemConfig, N_X};
+    use threepiece::system::{System, SystemConfig};
     let text = "case = \"jac\"\nspeed_m_s = 20.0\ndistance_m = 30.0\n[irregularity]\ntype = \"sinusoidal\"\ncomponent = \"crosslevel\"\namplitude_mm = 12.0\nwavelength_m = 8.0\nstart_m = 10.0\ncycles = 4\n";
     let sc = scenario(text);
     let cfg = SystemConfig {
@@ -400,55 +432,40 @@ fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
         contact_damping: simulate::CONTACT_DAMPING,
     };
     let (mut sys, x0) = System::new(cfg).unwrap();
+    let worst = contact_jacobian_difference(&mut sys, 0.0, &x0);
+    eprintln!("equilibrium: largest relative difference {worst:.3e}");
+    assert!(worst < 1e-6, "equilibrium: {worst:e}");
     let mut x = x0.clone();
-    threepiece::integrate::integrate(
-        &mut sys,
-        &mut x,
-        0.0,
-        0.6,
-        1.0,
-        &Options::default(),
-        |_, _, _| {},
-    )
-    .unwrap();
-    for (t, x) in [(0.0, &x0), (0.6, &x)] {
-        let mut chain = nalgebra::DMatrix::zeros(N_X, N_X);
-        let mut diff = nalgebra::DMatrix::zeros(N_X, N_X);
-        sys.contact_jacobian_by_differences = false;
-        sys.jacobian(t, x, &mut chain).unwrap();
-        sys.contact_jacobian_by_differences = true;
-        sys.jacobian(t, x, &mut diff).unwrap();
-        sys.contact_jacobian_by_differences = false;
-        let mut worst: f64 = 0.0;
-        let mut largest: f64 = 0.0;
-        // the wheelsets' rows (layout::WHEELSETS) and their columns
-        for &b in &threepiece::layout::WHEELSETS {
-            for r in (66 + 6 * b)..(66 + 6 * b + 6) {
-                let scale = diff.row(r).amax().max(1.0);
-                for c in (6 * b..6 * b + 6).chain(66 + 6 * b..66 + 6 * b + 6) {
-                    worst = worst.max((chain[(r, c)] - diff[(r, c)]).abs() / scale);
-                    largest = largest.max(diff[(r, c)].abs() / scale);
-                }
-            }
-        }
-        eprintln!("t = {t}: largest relative difference {worst:.3e}");
-        assert!(largest > 0.5, "the compared block is empty");
-        assert!(
-            worst < 1e-6,
-            "t = {t}: chain rule against differences: largest relative difference {worst:e}"
-        );
-        // and everything else is the same matrix
-        let (mut rest, mut rest_d) = (chain.clone(), diff.clone());
-        for &b in &threepiece::layout::WHEELSETS {
-            for r in (66 + 6 * b)..(66 + 6 * b + 6) {
-                for c in (6 * b..6 * b + 6).chain(66 + 6 * b..66 + 6 * b + 6) {
-                    rest[(r, c)] = 0.0;
-                    rest_d[(r, c)] = 0.0;
-                }
-            }
-        }
-        assert_eq!(rest, rest_d);
+    let opts = Options::default();
+    threepiece::integrate::integrate(&mut sys, &mut x, 0.0, 0.6, 1.0, &opts, |_, _, _| {}).unwrap();
+    let worst = contact_jacobian_difference(&mut sys, 0.6, &x);
+    eprintln!("cross-level: largest relative difference {worst:.3e}");
+    assert!(worst < 1e-6, "cross-level: {worst:e}");
+    // hunting
+    let sc = Scenario::load("4.4").unwrap();
+    let mut cfg = simulate::system_config(&sc, sc.adapter_pairs[0], &table());
+    cfg.speed = 30.0;
+    let (mut sys, mut x) = System::new(cfg).unwrap();
+    let mut worst_hunting = 0.0f64;
+    let mut largest_y = 0.0f64;
+    let mut t = 0.0;
+    for k in 1..=10 {
+        let t1 = 4.0 + 0.05 * k as f64;
+        threepiece::integrate::integrate(&mut sys, &mut x, t, t1, 1.0, &opts, |_, _, _| {})
+            .unwrap();
+        t = t1;
+        largest_y = largest_y.max(x[6 * threepiece::layout::WHEELSETS[0] + 1].abs());
+        worst_hunting = worst_hunting.max(contact_jacobian_difference(&mut sys, t, &x));
     }
+    eprintln!(
+        "hunting (leading wheelset up to {:.2} mm): largest relative difference {worst_hunting:.3e}",
+        1e3 * largest_y
+    );
+    assert!(largest_y > 4e-3, "not hunting: {largest_y}");
+    // measured 6.5e-5, in the wheelsets' vertical and roll columns only, consistent with the differences' truncation
+    // error h^2 N'''/6, which grows as a wheel unloads in flange contact (N ~ base^1.5, N''' ~ base^-1.5); the chain
+    // rule takes the Hertz slope in closed form
+    assert!(worst_hunting < 2e-4, "hunting: {worst_hunting:e}");
 }
 
 /// history.parquet holds the same columns and values as history.csv: read back with the parquet crate's reader,
