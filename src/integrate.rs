@@ -245,6 +245,33 @@ pub enum IntegrationError {
     System(#[from] SystemError),
 }
 
+/// Where the wagon's Jacobian can be nonzero, from the generated sparsity and the Jacobian's assembly
+/// ([`System::jacobian_pattern`]). With it, [`ReducedLu`] reads only these entries when it takes a new Jacobian
+/// instead of scanning its dense blocks; it keeps the nonzero ones, so what it stores (and every result) is the
+/// same. Every list is ascending.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JacobianPattern {
+    /// per velocity row, the columns of q (A) and of qd (B)
+    pub a: Vec<Vec<usize>>,
+    pub b: Vec<Vec<usize>>,
+    /// per friction state row, the columns of q (D; the same columns of qd for E)
+    pub d: Vec<Vec<usize>>,
+    /// per friction block ([`FRICTION_BLOCKS`]): the velocity rows where its states act (C) and the coordinates its
+    /// rates depend on (D and E), one list for both
+    pub blocks: Vec<Vec<usize>>,
+}
+
+/// The coordinates 0..N_DOF, the candidates of a block without a pattern.
+const ALL_DOF: [usize; N_DOF] = {
+    let mut a = [0; N_DOF];
+    let mut i = 0;
+    while i < N_DOF {
+        a[i] = i;
+        i += 1;
+    }
+    a
+};
+
 /// A dense matrix's nonzeros by rows, for the mat-vec products of every solve (the blocks of J are sparse).
 struct Csr {
     start: Vec<usize>,
@@ -261,6 +288,24 @@ impl Csr {
         self.start.push(0);
         for i in 0..nrow {
             for j in 0..ncol {
+                let v = f(i, j);
+                if v != 0.0 {
+                    self.col.push(j);
+                    self.val.push(v);
+                }
+            }
+            self.start.push(self.col.len());
+        }
+    }
+
+    /// As [`Csr::refill`], reading only the candidate columns `cols[i]` (ascending) of each row `i`.
+    fn refill_at(&mut self, cols: &[Vec<usize>], f: impl Fn(usize, usize) -> f64) {
+        self.start.clear();
+        self.col.clear();
+        self.val.clear();
+        self.start.push(0);
+        for (i, row) in cols.iter().enumerate() {
+            for &j in row {
                 let v = f(i, j);
                 if v != 0.0 {
                     self.col.push(j);
@@ -464,6 +509,8 @@ pub struct ReducedLu {
     b: Csr,
     d: Csr,
     blocks: Vec<Block>,
+    /// where the Jacobian can be nonzero; `None`: every entry is read
+    pattern: Option<JacobianPattern>,
     // work vectors of `solve` (no allocation per solve)
     rq: DVector<f64>,
     bv: DVector<f64>,
@@ -531,6 +578,7 @@ impl ReducedLu {
             b: empty(nq, nq),
             d: empty(nz, nq),
             blocks: FRICTION_BLOCKS.iter().map(|_| block()).collect(),
+            pattern: None,
             rq: DVector::zeros(nq),
             bv: DVector::zeros(nq),
             bz: DVector::zeros(nz),
@@ -543,14 +591,37 @@ impl ReducedLu {
         r
     }
 
+    /// Reads only the entries of `pattern` when it takes a new Jacobian (the next [`ReducedLu::refactorise`] with
+    /// `jacobian_changed`); the stored matrices are the same as without it when `pattern` holds every nonzero.
+    pub fn set_pattern(&mut self, pattern: JacobianPattern) {
+        assert!(
+            pattern.a.len() == N_DOF
+                && pattern.b.len() == N_DOF
+                && pattern.d.len() == N_X - 2 * N_DOF
+                && pattern.blocks.len() == FRICTION_BLOCKS.len(),
+            "a Jacobian pattern of the wagon's shape"
+        );
+        self.pattern = Some(pattern);
+    }
+
     /// What the factorisations take from the Jacobian: A, B and D as sparse rows, each block's F, C's rows and
-    /// D's and E's columns (reusing the buffers).
+    /// D's and E's columns (reusing the buffers), reading the pattern's entries or, without one, all.
     fn take_jacobian(&mut self, jac: &DMatrix<f64>) {
         let nq = N_DOF;
         let nz = N_X - 2 * nq;
-        self.a.refill(nq, nq, |i, j| jac[(nq + i, j)]);
-        self.b.refill(nq, nq, |i, j| jac[(nq + i, nq + j)]);
-        self.d.refill(nz, nq, |i, j| jac[(2 * nq + i, j)]);
+        let pattern = self.pattern.take();
+        match &pattern {
+            Some(p) => {
+                self.a.refill_at(&p.a, |i, j| jac[(nq + i, j)]);
+                self.b.refill_at(&p.b, |i, j| jac[(nq + i, nq + j)]);
+                self.d.refill_at(&p.d, |i, j| jac[(2 * nq + i, j)]);
+            }
+            None => {
+                self.a.refill(nq, nq, |i, j| jac[(nq + i, j)]);
+                self.b.refill(nq, nq, |i, j| jac[(nq + i, nq + j)]);
+                self.d.refill(nz, nq, |i, j| jac[(2 * nq + i, j)]);
+            }
+        }
         debug_assert!((0..nz).all(|c| (0..nz).all(|e| {
             let blk = |i: usize| {
                 FRICTION_BLOCKS
@@ -559,7 +630,13 @@ impl ReducedLu {
             };
             blk(c) == blk(e) || jac[(2 * nq + c, 2 * nq + e)] == 0.0
         })));
-        for (bl, &(o, n)) in self.blocks.iter_mut().zip(FRICTION_BLOCKS.iter()) {
+        for (k, (bl, &(o, n))) in self
+            .blocks
+            .iter_mut()
+            .zip(FRICTION_BLOCKS.iter())
+            .enumerate()
+        {
+            let cand: &[usize] = pattern.as_ref().map_or(&ALL_DOF[..], |p| &p.blocks[k]);
             let z = 2 * nq + o;
             bl.o = o;
             bl.n = n;
@@ -571,7 +648,7 @@ impl ReducedLu {
             }
             bl.rows.clear();
             bl.c.clear();
-            for i in 0..nq {
+            for &i in cand {
                 let mut c = [0.0; 3];
                 for (a, ca) in c.iter_mut().enumerate().take(n) {
                     *ca = jac[(nq + i, z + a)];
@@ -584,7 +661,7 @@ impl ReducedLu {
             bl.cols.clear();
             bl.e.clear();
             bl.dd.clear();
-            for j in 0..nq {
+            for &j in cand {
                 let (mut e, mut d) = ([0.0; 3], [0.0; 3]);
                 for a in 0..n {
                     e[a] = jac[(z + a, nq + j)];
@@ -597,6 +674,7 @@ impl ReducedLu {
                 }
             }
         }
+        self.pattern = pattern;
     }
 
     /// Factorises W for `gh`, taking the Jacobian's structure anew when it changed.
@@ -722,6 +800,10 @@ pub trait WSolver: Sized {
     }
     /// Solves `W k = r`; a singular `W` leaves `k` all NaN (the step is then rejected).
     fn solve(&mut self, r: &[f64], k: &mut [f64]);
+    /// Where the problem's Jacobian can be nonzero ([`Problem::jacobian_pattern`]); by default unused.
+    fn set_pattern(&mut self, pattern: JacobianPattern) {
+        let _ = pattern;
+    }
 }
 
 /// A dense LU of the whole `W` (nalgebra), for any problem without a structure to exploit.
@@ -757,6 +839,10 @@ impl WSolver for ReducedLu {
 
     fn refactorise(&mut self, jac: &DMatrix<f64>, gh: f64, jacobian_changed: bool) {
         ReducedLu::refactorise(self, jac, gh, jacobian_changed)
+    }
+
+    fn set_pattern(&mut self, pattern: JacobianPattern) {
+        ReducedLu::set_pattern(self, pattern)
     }
 
     fn solve(&mut self, r: &[f64], k: &mut [f64]) {
@@ -812,6 +898,12 @@ pub trait Problem {
         jac: &mut DMatrix<f64>,
     ) -> Result<(), IntegrationError>;
 
+    /// Where [`Problem::jacobian`] can write a nonzero, for the solver of W ([`WSolver::set_pattern`]); `None`
+    /// (the default): anywhere.
+    fn jacobian_pattern(&self) -> Option<JacobianPattern> {
+        None
+    }
+
     /// `ft = dF/dt (t, x)` given `f0 = F(t, x)`, for a step of size `h`; returns the number of evaluations of F it
     /// took. By default a forward difference over `max(1e-6, 1e-3 h)`.
     fn time_derivative(
@@ -865,6 +957,10 @@ impl Problem for System {
         jac: &mut DMatrix<f64>,
     ) -> Result<(), IntegrationError> {
         Ok(System::jacobian(self, t, x, jac)?)
+    }
+
+    fn jacobian_pattern(&self) -> Option<JacobianPattern> {
+        Some(System::jacobian_pattern(self))
     }
 
     /// The forward difference of the default, skipped where the wagon's inputs do not change over it (straight or
@@ -994,6 +1090,7 @@ impl Ros2 {
         });
         let mut jac = DMatrix::<f64>::zeros(n, n);
         let mut lu: Option<P::Lu> = None;
+        let mut pattern = p.jacobian_pattern();
         // the Jacobian changed since the last factorisation
         let mut jac_new = true;
         let (mut h_fact, mut jac_age) = (0.0, usize::MAX);
@@ -1060,7 +1157,14 @@ impl Ros2 {
             if lu.is_none() || jac_new || refactorise {
                 match lu.as_mut() {
                     Some(l) => l.refactorise(&jac, gamma * h, jac_new),
-                    None => lu = Some(P::Lu::factorise(&jac, gamma * h)),
+                    None => {
+                        let mut l = P::Lu::factorise(&jac, gamma * h);
+                        // the pattern serves the next Jacobians (the first one was read whole)
+                        if let Some(pt) = pattern.take() {
+                            l.set_pattern(pt);
+                        }
+                        lu = Some(l);
+                    }
                 }
                 jac_new = false;
                 h_fact = h;

@@ -1017,6 +1017,44 @@ impl System {
         Ok(())
     }
 
+    /// Where [`System::jacobian`] writes: the generated sparsity of df/dq and df/dqd, each friction element's
+    /// coordinates (`fr_cols`: the columns of its rows of G) in its velocity rows, its states' rows and columns,
+    /// and each wheelset's 6 x 12 contact block. The velocities' identity rows are not in it.
+    pub fn jacobian_pattern(&self) -> crate::integrate::JacobianPattern {
+        let nz = N_X - 2 * N_DOF;
+        let mut a = vec![Vec::new(); N_DOF];
+        let mut b = vec![Vec::new(); N_DOF];
+        let mut d = vec![Vec::new(); nz];
+        self.ws.df_dq.for_each(|r, c, _| a[r].push(c));
+        self.ws.df_dqd.for_each(|r, c, _| b[r].push(c));
+        for (k, cols) in self.model.fr_cols.iter().enumerate() {
+            for &i in cols {
+                a[i].extend_from_slice(cols);
+                b[i].extend_from_slice(cols);
+            }
+            let (o, n) = FRICTION_BLOCKS[k];
+            for row in &mut d[o..o + n] {
+                row.extend_from_slice(cols);
+            }
+        }
+        for &wb in &self.model.wheelset_body {
+            for i in 6 * wb..6 * wb + 6 {
+                a[i].extend(6 * wb..6 * wb + 6);
+                b[i].extend(6 * wb..6 * wb + 6);
+            }
+        }
+        for row in a.iter_mut().chain(b.iter_mut()).chain(d.iter_mut()) {
+            row.sort_unstable();
+            row.dedup();
+        }
+        crate::integrate::JacobianPattern {
+            a,
+            b,
+            d,
+            blocks: self.model.fr_cols.clone(),
+        }
+    }
+
     /// Jacobian dF/dx (dense), from the generated df/dq, df/dqd, the element derivatives through G, and each
     /// wheelset's contact forces in its own 12 coordinates: central differences in the shift and the yaw (the
     /// contact table moves), the chain rule in the others.

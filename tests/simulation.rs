@@ -468,6 +468,76 @@ fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
     assert!(worst_hunting < 2e-4, "hunting: {worst_hunting:e}");
 }
 
+/// Every nonzero of the Jacobian lies in `System::jacobian_pattern` (which `ReducedLu` reads instead of the whole
+/// matrix): the velocity rows' q, qd and friction-state columns, and the friction states' rows; at the loaded
+/// wagon's equilibrium and in the curve of case 4.3, and on the empty wagon hunting at 30 m/s (flange contact,
+/// elements sliding). The pattern is also far from full.
+#[test]
+fn the_jacobian_pattern_holds_every_nonzero() {
+    use threepiece::system::{System, FRICTION_BLOCKS, N_X};
+    let check = |sys: &mut System, t: f64, x: &[f64], what: &str| {
+        let p = sys.jacobian_pattern();
+        let mut j = nalgebra::DMatrix::zeros(N_X, N_X);
+        sys.jacobian(t, x, &mut j).unwrap();
+        let nq = 66;
+        let block_of = |z: usize| {
+            FRICTION_BLOCKS
+                .iter()
+                .position(|&(o, n)| z >= o && z < o + n)
+                .unwrap()
+        };
+        let mut nonzeros = 0;
+        for r in nq..N_X {
+            for c in 0..N_X {
+                if j[(r, c)] == 0.0 {
+                    continue;
+                }
+                nonzeros += 1;
+                let ok = match (r < 2 * nq, c) {
+                    (true, c) if c < nq => p.a[r - nq].binary_search(&c).is_ok(),
+                    (true, c) if c < 2 * nq => p.b[r - nq].binary_search(&(c - nq)).is_ok(),
+                    (true, c) => p.blocks[block_of(c - 2 * nq)]
+                        .binary_search(&(r - nq))
+                        .is_ok(),
+                    (false, c) if c < nq => p.d[r - 2 * nq].binary_search(&c).is_ok(),
+                    (false, c) if c < 2 * nq => p.d[r - 2 * nq].binary_search(&(c - nq)).is_ok(),
+                    (false, c) => block_of(c - 2 * nq) == block_of(r - 2 * nq),
+                };
+                assert!(
+                    ok,
+                    "{what}: J[{r}, {c}] = {:e} is outside the pattern",
+                    j[(r, c)]
+                );
+            }
+        }
+        let stored: usize = p.a.iter().chain(&p.b).chain(&p.d).map(Vec::len).sum();
+        eprintln!("{what}: {nonzeros} nonzeros, pattern {stored} entries of A, B, D");
+        assert!(nonzeros > 500, "{what}: {nonzeros} nonzeros");
+        // a quarter of the dense blocks (3,216 of 12,144 entries)
+        assert!(
+            stored < (2 * nq + 52) * nq / 3,
+            "{what}: pattern of {stored}"
+        );
+    };
+    let opts = Options::default();
+    // the loaded wagon at its equilibrium and in the curve of case 4.3
+    let sc = Scenario::load("4.3").unwrap();
+    let (mut sys, x0) =
+        System::new(simulate::system_config(&sc, sc.adapter_pairs[0], &table())).unwrap();
+    check(&mut sys, 0.0, &x0, "equilibrium");
+    let mut x = x0.clone();
+    let t1 = 250.0 / sc.speed;
+    threepiece::integrate::integrate(&mut sys, &mut x, 0.0, t1, t1, &opts, |_, _, _| {}).unwrap();
+    check(&mut sys, t1, &x, "curve");
+    // the empty wagon hunting
+    let sc = Scenario::load("4.4").unwrap();
+    let mut cfg = simulate::system_config(&sc, sc.adapter_pairs[0], &table());
+    cfg.speed = 30.0;
+    let (mut sys, mut x) = System::new(cfg).unwrap();
+    threepiece::integrate::integrate(&mut sys, &mut x, 0.0, 4.3, 4.3, &opts, |_, _, _| {}).unwrap();
+    check(&mut sys, 4.3, &x, "hunting");
+}
+
 /// history.parquet holds the same columns and values as history.csv: read back with the parquet crate's reader,
 /// and, where `THREEPIECE_PYARROW=1` (CI installs pyarrow), with pandas/pyarrow, an independent implementation.
 #[test]
