@@ -79,6 +79,32 @@ fn main() {
         }
     }
     sys.contact_jacobian_by_differences = false;
+    // and the factorisation of W after a new Jacobian, reading the Jacobian's pattern or all of it, interleaved
+    {
+        use threepiece::integrate::{ReducedLu, WSolver};
+        let gh = 1.7 * 2.8e-4;
+        let mut plain = ReducedLu::factorise(&jac, gh);
+        let mut with = ReducedLu::factorise(&jac, gh);
+        with.set_pattern(sys.jacobian_pattern());
+        let nf = 5_000;
+        let (mut tp, mut tw) = (Vec::new(), Vec::new());
+        for _ in 0..5 {
+            for (lu, out) in [(&mut plain, &mut tp), (&mut with, &mut tw)] {
+                let t = Instant::now();
+                for _ in 0..nf {
+                    lu.refactorise(&jac, gh, true);
+                }
+                out.push(t.elapsed().as_secs_f64() * 1e6 / nf as f64);
+            }
+        }
+        let ratios: Vec<f64> = tw.iter().zip(&tp).map(|(w, p)| w / p).collect();
+        println!(
+            "factorisation_after_new_jacobian_us,pattern,{:.3},whole_matrix,{:.3},ratio,{:.3}",
+            median(tw),
+            median(tp),
+            median(ratios)
+        );
+    }
     let ratios: Vec<f64> = chain.iter().zip(&diff).map(|(c, d)| c / d).collect();
     println!("baseline_jacobian_us,{:.3}", median(chain));
     println!(
