@@ -310,8 +310,6 @@ fn adapter_jac(
     j
 }
 
-/// The rows a wedge's forces act on, relative to its first component, in the order of `WedgeEval::force` (and of its
-/// inputs).
 /// One wheel's contact evaluated at a state ([`System`]'s `wheelset_wheels`): the contact law's outputs, the
 /// contact's geometry from the table (held in the Jacobian's analytic columns) and the normal force with damping.
 #[derive(Debug, Clone, Copy)]
@@ -388,6 +386,8 @@ impl WheelEval {
     }
 }
 
+/// The rows a wedge's forces act on, relative to its first component, in the order of `WedgeEval::force` (and of its
+/// inputs).
 const WEDGE_FORCE_ROWS: [usize; 4] = [
     comp::WEDGE_DX_INNER,
     comp::WEDGE_DX_OUTER,
