@@ -67,6 +67,22 @@ pub enum Method {
 }
 
 impl Method {
+    /// gamma of `W = I - gamma h J`
+    fn gamma(self) -> f64 {
+        match self {
+            Method::Ros2 => 1.0 + std::f64::consts::FRAC_1_SQRT_2,
+            Method::Ros34pw2 => ros34pw2::GAMMA,
+        }
+    }
+
+    /// The step-size controller's exponent, -1 / (embedded order + 1).
+    fn error_exponent(self) -> f64 {
+        match self {
+            Method::Ros2 => -0.5,
+            Method::Ros34pw2 => -1.0 / 3.0,
+        }
+    }
+
     /// The name used on the command line and in outputs.
     pub fn name(self) -> &'static str {
         match self {
@@ -196,6 +212,12 @@ impl Default for Options {
 }
 
 impl Options {
+    /// The same options at relative tolerance `rtol`, the absolute tolerances scaled with it
+    /// (`tighter(self.rtol / rtol)`).
+    pub fn with_rtol(&self, rtol: f64) -> Options {
+        self.tighter(self.rtol / rtol)
+    }
+
     /// The same options with both tolerances divided by `factor`.
     pub fn tighter(&self, factor: f64) -> Options {
         Options {
@@ -272,6 +294,11 @@ const ALL_DOF: [usize; N_DOF] = {
     a
 };
 
+/// The candidate columns (or rows) `i` of a pattern's lists, or, without a pattern, every coordinate.
+fn candidates(lists: Option<&[Vec<usize>]>, i: usize) -> &[usize] {
+    lists.map_or(&ALL_DOF[..], |l| &l[i])
+}
+
 /// A dense matrix's nonzeros by rows, for the mat-vec products of every solve (the blocks of J are sparse).
 struct Csr {
     start: Vec<usize>,
@@ -280,32 +307,20 @@ struct Csr {
 }
 
 impl Csr {
-    /// Refills with the entries `f(i, j)` of an `nrow` x `ncol` matrix, reusing the buffers.
-    fn refill(&mut self, nrow: usize, ncol: usize, f: impl Fn(usize, usize) -> f64) {
+    /// Refills with the nonzero entries `f(i, j)` of an `nrow`-row matrix, reading in each row `i` only the candidate
+    /// columns `cols(i)` (ascending), reusing the buffers.
+    fn refill<'a>(
+        &mut self,
+        nrow: usize,
+        cols: impl Fn(usize) -> &'a [usize],
+        f: impl Fn(usize, usize) -> f64,
+    ) {
         self.start.clear();
         self.col.clear();
         self.val.clear();
         self.start.push(0);
         for i in 0..nrow {
-            for j in 0..ncol {
-                let v = f(i, j);
-                if v != 0.0 {
-                    self.col.push(j);
-                    self.val.push(v);
-                }
-            }
-            self.start.push(self.col.len());
-        }
-    }
-
-    /// As [`Csr::refill`], reading only the candidate columns `cols[i]` (ascending) of each row `i`.
-    fn refill_at(&mut self, cols: &[Vec<usize>], f: impl Fn(usize, usize) -> f64) {
-        self.start.clear();
-        self.col.clear();
-        self.val.clear();
-        self.start.push(0);
-        for (i, row) in cols.iter().enumerate() {
-            for &j in row {
+            for &j in cols(i) {
                 let v = f(i, j);
                 if v != 0.0 {
                     self.col.push(j);
@@ -610,18 +625,22 @@ impl ReducedLu {
         let nq = N_DOF;
         let nz = N_X - 2 * nq;
         let pattern = self.pattern.take();
-        match &pattern {
-            Some(p) => {
-                self.a.refill_at(&p.a, |i, j| jac[(nq + i, j)]);
-                self.b.refill_at(&p.b, |i, j| jac[(nq + i, nq + j)]);
-                self.d.refill_at(&p.d, |i, j| jac[(2 * nq + i, j)]);
-            }
-            None => {
-                self.a.refill(nq, nq, |i, j| jac[(nq + i, j)]);
-                self.b.refill(nq, nq, |i, j| jac[(nq + i, nq + j)]);
-                self.d.refill(nz, nq, |i, j| jac[(2 * nq + i, j)]);
-            }
-        }
+        let p = pattern.as_ref();
+        self.a.refill(
+            nq,
+            |i| candidates(p.map(|p| &p.a[..]), i),
+            |i, j| jac[(nq + i, j)],
+        );
+        self.b.refill(
+            nq,
+            |i| candidates(p.map(|p| &p.b[..]), i),
+            |i, j| jac[(nq + i, nq + j)],
+        );
+        self.d.refill(
+            nz,
+            |i| candidates(p.map(|p| &p.d[..]), i),
+            |i, j| jac[(2 * nq + i, j)],
+        );
         debug_assert!((0..nz).all(|c| (0..nz).all(|e| {
             let blk = |i: usize| {
                 FRICTION_BLOCKS
@@ -636,7 +655,7 @@ impl ReducedLu {
             .zip(FRICTION_BLOCKS.iter())
             .enumerate()
         {
-            let cand: &[usize] = pattern.as_ref().map_or(&ALL_DOF[..], |p| &p.blocks[k]);
+            let cand = candidates(p.map(|p| &p.blocks[..]), k);
             let z = 2 * nq + o;
             bl.o = o;
             bl.n = n;
@@ -1071,11 +1090,7 @@ impl Ros2 {
     ) -> Result<(), IntegrationError> {
         let opts = self.opts;
         let (st, t_state) = (&mut self.stats, &mut self.t);
-        // W = I - gamma h J
-        let gamma = match opts.method {
-            Method::Ros2 => 1.0 + std::f64::consts::FRAC_1_SQRT_2,
-            Method::Ros34pw2 => ros34pw2::GAMMA,
-        };
+        let gamma = opts.method.gamma();
         let n = p.dim();
         assert_eq!(
             x.len(),
@@ -1108,11 +1123,7 @@ impl Ros2 {
             Method::Ros2 => Vec::new(),
             Method::Ros34pw2 => vec![vec![0.0; n]; 4],
         };
-        // the step-size controller's exponent, -1 / (embedded order + 1)
-        let expo = match opts.method {
-            Method::Ros2 => -0.5,
-            Method::Ros34pw2 => -1.0 / 3.0,
-        };
+        let expo = opts.method.error_exponent();
         let scale: Vec<f64> = (0..n).map(|i| p.atol(i, &opts)).collect();
         let mut t = t0;
         let mut h = fixed.map_or(opts.h_init, |(hf, _)| hf);
@@ -1201,7 +1212,7 @@ impl Ros2 {
                     r
                 }
                 Method::Ros34pw2 => {
-                    let g = ros34pw2::GAMMA;
+                    let g = gamma;
                     let mut r = Ok(());
                     for s in 0..4 {
                         if s > 0 {
