@@ -16,11 +16,10 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn options(method: Method, rtol: f64) -> Options {
-    let d = Options::default();
     Options {
         method,
         max_steps: 50_000_000,
-        ..d.tighter(d.rtol / rtol)
+        ..Options::default().with_rtol(rtol)
     }
 }
 

@@ -41,7 +41,7 @@ impl NonlinearReport {
 
 /// The integrator options of a nonlinear study: the defaults at the scenario's relative tolerance.
 pub fn options(sc: &Scenario) -> Options {
-    Options::default().tighter(1e-3 / sc.rtol)
+    Options::default().with_rtol(sc.rtol)
 }
 
 /// Refuses a scenario whose two stability windows do not fit in its distance.

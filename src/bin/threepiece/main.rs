@@ -309,13 +309,12 @@ fn run_case(a: &RunArgs) -> Result<()> {
     let sc = Scenario::load(&a.case)?;
     // the distance is checked by the study (`study::run::run`), before anything is built
     let distance = a.distance_m.unwrap_or(sc.distance);
-    let mut opts = threepiece::integrate::Options::default();
     let rtol = a.rtol.unwrap_or(sc.rtol);
     anyhow::ensure!(
         rtol.is_finite() && rtol > 0.0 && rtol <= 0.1,
         "--rtol {rtol}: expected a relative tolerance in (0, 0.1]"
     );
-    opts = opts.tighter(opts.rtol / rtol);
+    let mut opts = threepiece::integrate::Options::default().with_rtol(rtol);
     if let Some(a) = a.jac_age {
         anyhow::ensure!(a >= 1, "--jac-age must be at least 1");
         opts.jac_age_max = a;
