@@ -1232,13 +1232,9 @@ impl System {
         //   wagon's elements are not evaluated again;
         // - the other 10 hold the table: the chain rule ([`WheelEval::derivative`]) from one evaluation.
         let (e0, ed0) = (self.ws.e, self.ws.e_dot);
-        let cd = self.cfg.contact_damping;
+        let damping = self.cfg.contact_damping;
         for ws in 0..4 {
             let b = self.model.wheelset_body[ws];
-            let wheels = [
-                self.model.layout.wheels[2 * ws],
-                self.model.layout.wheels[2 * ws + 1],
-            ];
             // the table at the state: the differences in any coordinate but the shift and the yaw look up the same
             let rails = self.cfg.irregularities.rails(self.station(b, t));
             let tab0 = self.wheelset_table(ws, t, &rails, &q)?;
@@ -1257,7 +1253,7 @@ impl System {
                         let dgap = -(uz + w.sgn * self.model.b0 * ur) * w.cos_d;
                         let g = |c: usize| gd[(w.base + c, gcol)];
                         let (df, dmz) = if col < N_DOF {
-                            w.derivative(dgap, 0.0, [0.0; 2], g(comp::WHEEL_YAW), 0.0, cd)
+                            w.derivative(dgap, 0.0, [0.0; 2], g(comp::WHEEL_YAW), 0.0, damping)
                         } else {
                             w.derivative(
                                 0.0,
@@ -1265,7 +1261,7 @@ impl System {
                                 [g(comp::WHEEL_CX), g(comp::WHEEL_CY)],
                                 0.0,
                                 g(comp::WHEEL_YAW),
-                                cd,
+                                damping,
                             )
                         };
                         self.add_wheel_forces(b, w, df, dmz, &mut d);
@@ -1281,7 +1277,7 @@ impl System {
                 for (sgn, out) in [(1.0, &mut fp), (-1.0, &mut fm)] {
                     let mut xq = q;
                     let mut xqd = qd;
-                    for &w in &wheels {
+                    for w in at_state.iter().map(|w| w.base) {
                         for r in w..w + comp::WHEEL_COMPONENTS {
                             let d = sgn * h * gd[(r, gcol)];
                             if col < N_DOF {
