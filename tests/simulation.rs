@@ -293,11 +293,11 @@ fn every_built_in_case_runs_and_writes_its_outputs() {
     std::fs::remove_dir_all(&root).ok();
 }
 
-#[test]
-fn system_jacobian_equals_finite_differences_of_the_right_hand_side() {
+/// The loaded wagon at 20 m/s before a cross-level wave of 12 mm and 8 m from 10 m (4 cycles): the system and its
+/// equilibrium.
+fn cross_level_system() -> (threepiece::system::System, Vec<f64>) {
     use threepiece::contact::creep::CreepLaw;
-    use threepiece::system::{System, SystemConfig, N_X};
-    // a state with every element loaded: 1 s into a cross-level irregularity
+    use threepiece::system::{System, SystemConfig};
     let text = "case = \"jac\"\nspeed_m_s = 20.0\ndistance_m = 30.0\n[irregularity]\ntype = \"sinusoidal\"\ncomponent = \"crosslevel\"\namplitude_mm = 12.0\nwavelength_m = 8.0\nstart_m = 10.0\ncycles = 4\n";
     let sc = scenario(text);
     let cfg = SystemConfig {
@@ -312,7 +312,23 @@ fn system_jacobian_equals_finite_differences_of_the_right_hand_side() {
         start: 0.0,
         contact_damping: simulate::CONTACT_DAMPING,
     };
-    let (mut sys, mut x) = System::new(cfg).unwrap();
+    System::new(cfg).unwrap()
+}
+
+/// The empty wagon of case 4.4 at 30 m/s (it hunts there), with the first friction pair: the system and its
+/// equilibrium.
+fn empty_wagon_at_30() -> (threepiece::system::System, Vec<f64>) {
+    let sc = Scenario::load("4.4").unwrap();
+    let mut cfg = simulate::system_config(&sc, sc.adapter_pairs[0], &table());
+    cfg.speed = 30.0;
+    threepiece::system::System::new(cfg).unwrap()
+}
+
+#[test]
+fn system_jacobian_equals_finite_differences_of_the_right_hand_side() {
+    use threepiece::system::{System, N_X};
+    // a state with every element loaded: 1 s into a cross-level irregularity
+    let (mut sys, mut x) = cross_level_system();
     let t1 = 0.6;
     threepiece::integrate::integrate(
         &mut sys,
@@ -415,23 +431,7 @@ fn contact_jacobian_difference(sys: &mut threepiece::system::System, t: f64, x: 
 /// 30 m/s (case 4.4, flange contact, creep forces saturated; within 2e-4, the differences' truncation error).
 #[test]
 fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
-    use threepiece::contact::creep::CreepLaw;
-    use threepiece::system::{System, SystemConfig};
-    let text = "case = \"jac\"\nspeed_m_s = 20.0\ndistance_m = 30.0\n[irregularity]\ntype = \"sinusoidal\"\ncomponent = \"crosslevel\"\namplitude_mm = 12.0\nwavelength_m = 8.0\nstart_m = 10.0\ncycles = 4\n";
-    let sc = scenario(text);
-    let cfg = SystemConfig {
-        params: sc.params.clone(),
-        friction: sc.friction,
-        table: table(),
-        creep_law: CreepLaw::ShenHedrickElkins,
-        wheel_rail_mu: 0.3,
-        track: sc.track.clone(),
-        irregularities: sc.irregularities.clone(),
-        speed: sc.speed,
-        start: 0.0,
-        contact_damping: simulate::CONTACT_DAMPING,
-    };
-    let (mut sys, x0) = System::new(cfg).unwrap();
+    let (mut sys, x0) = cross_level_system();
     let worst = contact_jacobian_difference(&mut sys, 0.0, &x0);
     eprintln!("equilibrium: largest relative difference {worst:.3e}");
     assert!(worst < 1e-6, "equilibrium: {worst:e}");
@@ -442,10 +442,7 @@ fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
     eprintln!("cross-level: largest relative difference {worst:.3e}");
     assert!(worst < 1e-6, "cross-level: {worst:e}");
     // hunting
-    let sc = Scenario::load("4.4").unwrap();
-    let mut cfg = simulate::system_config(&sc, sc.adapter_pairs[0], &table());
-    cfg.speed = 30.0;
-    let (mut sys, mut x) = System::new(cfg).unwrap();
+    let (mut sys, mut x) = empty_wagon_at_30();
     let mut worst_hunting = 0.0f64;
     let mut largest_y = 0.0f64;
     let mut t = 0.0;
@@ -530,10 +527,7 @@ fn the_jacobian_pattern_holds_every_nonzero() {
     threepiece::integrate::integrate(&mut sys, &mut x, 0.0, t1, t1, &opts, |_, _, _| {}).unwrap();
     check(&mut sys, t1, &x, "curve");
     // the empty wagon hunting
-    let sc = Scenario::load("4.4").unwrap();
-    let mut cfg = simulate::system_config(&sc, sc.adapter_pairs[0], &table());
-    cfg.speed = 30.0;
-    let (mut sys, mut x) = System::new(cfg).unwrap();
+    let (mut sys, mut x) = empty_wagon_at_30();
     threepiece::integrate::integrate(&mut sys, &mut x, 0.0, 4.3, 4.3, &opts, |_, _, _| {}).unwrap();
     check(&mut sys, 4.3, &x, "hunting");
 }
