@@ -62,6 +62,16 @@ v_step_m_s = 2.0
 "#;
 
 fn run(sweep: &Sweep, out: &Path, shard: Shard, jobs: usize) -> exec::Outcome {
+    try_run(sweep, out, shard, jobs).unwrap()
+}
+
+/// [`exec::run`] of a shard on `jobs` workers, without progress bars.
+fn try_run(
+    sweep: &Sweep,
+    out: &Path,
+    shard: Shard,
+    jobs: usize,
+) -> Result<exec::Outcome, SweepError> {
     exec::run(
         sweep,
         out,
@@ -71,7 +81,6 @@ fn run(sweep: &Sweep, out: &Path, shard: Shard, jobs: usize) -> exec::Outcome {
         },
         None,
     )
-    .unwrap()
 }
 
 #[test]
@@ -219,16 +228,7 @@ fn a_resumed_sweep_runs_only_the_cases_not_complete() {
         format!("{} {}", std::process::id(), host.trim()),
     )
     .unwrap();
-    let e = exec::run(
-        &more,
-        &out,
-        &RunOptions {
-            shard: Shard::ALL,
-            jobs: Some(1),
-        },
-        None,
-    )
-    .unwrap_err();
+    let e = try_run(&more, &out, Shard::ALL, 1).unwrap_err();
     assert!(matches!(e, SweepError::Locked { .. }), "{e}");
     // one left by a process that is gone is taken over
     std::fs::write(
@@ -246,16 +246,7 @@ fn a_resumed_sweep_runs_only_the_cases_not_complete() {
         &LINEAR.replace("bearings", "wedges = \"sliding\"\nbearings"),
     ))
     .unwrap();
-    let e = exec::run(
-        &other,
-        &out,
-        &RunOptions {
-            shard: Shard::ALL,
-            jobs: Some(1),
-        },
-        None,
-    )
-    .unwrap_err();
+    let e = try_run(&other, &out, Shard::ALL, 1).unwrap_err();
     assert!(matches!(e, SweepError::OtherSweep { .. }), "{e}");
 }
 
