@@ -17,6 +17,28 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// Microseconds per call of `f(false)` and of `f(true)`, `n` calls each, alternating over 5 rounds: the medians of
+/// each and of the per-round ratios false / true.
+fn interleaved(n: usize, mut f: impl FnMut(bool)) -> (f64, f64, f64) {
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for _ in 0..5 {
+        for second in [false, true] {
+            let t = Instant::now();
+            for _ in 0..n {
+                f(second);
+            }
+            let us = t.elapsed().as_secs_f64() * 1e6 / n as f64;
+            if second {
+                b.push(us)
+            } else {
+                a.push(us)
+            }
+        }
+    }
+    let ratios = a.iter().zip(&b).map(|(x, y)| x / y).collect();
+    (median(a), median(b), median(ratios))
+}
+
 /// The adapters' stick / static-limit / slip fractions (the state column: 0, 1, 2 at each output sample) of two
 /// runs: the largest difference over the 8 adapters per state, and the largest share not stuck in `b`.
 fn state_fractions(
@@ -59,59 +81,32 @@ fn main() {
         t.elapsed().as_secs_f64() * 1e6 / n as f64
     );
     // and one Jacobian there: the contact part by the chain rule (the default) and by central differences in all
-    // 12 coordinates of each wheelset, interleaved over 5 rounds
+    // 12 coordinates of each wheelset
     let mut jac = nalgebra::DMatrix::zeros(N_X, N_X);
-    let nj = 2_000;
-    let (mut chain, mut diff) = (Vec::new(), Vec::new());
-    for _ in 0..5 {
-        for by_differences in [false, true] {
-            sys.contact_jacobian_by_differences = by_differences;
-            let t = Instant::now();
-            for k in 0..nj {
-                sys.jacobian(1e-6 * k as f64, &x, &mut jac).unwrap();
-            }
-            let us = t.elapsed().as_secs_f64() * 1e6 / nj as f64;
-            if by_differences {
-                diff.push(us)
-            } else {
-                chain.push(us)
-            };
-        }
-    }
+    let mut k = 0;
+    let (chain, diff, ratio) = interleaved(2_000, |by_differences| {
+        sys.contact_jacobian_by_differences = by_differences;
+        sys.jacobian(1e-6 * k as f64, &x, &mut jac).unwrap();
+        k += 1;
+    });
     sys.contact_jacobian_by_differences = false;
-    // and the factorisation of W after a new Jacobian, reading the Jacobian's pattern or all of it, interleaved
+    println!("baseline_jacobian_us,{chain:.3}");
+    println!("jacobian_contact_by_differences_us,{diff:.3},chain_rule_ratio,{ratio:.3}");
+    // and the factorisation of W after a new Jacobian, reading the Jacobian's pattern or all of it
     {
         use threepiece::integrate::{ReducedLu, WSolver};
         let gh = 1.7 * 2.8e-4;
         let mut plain = ReducedLu::factorise(&jac, gh);
         let mut with = ReducedLu::factorise(&jac, gh);
         with.set_pattern(sys.jacobian_pattern());
-        let nf = 5_000;
-        let (mut tp, mut tw) = (Vec::new(), Vec::new());
-        for _ in 0..5 {
-            for (lu, out) in [(&mut plain, &mut tp), (&mut with, &mut tw)] {
-                let t = Instant::now();
-                for _ in 0..nf {
-                    lu.refactorise(&jac, gh, true);
-                }
-                out.push(t.elapsed().as_secs_f64() * 1e6 / nf as f64);
-            }
-        }
-        let ratios: Vec<f64> = tw.iter().zip(&tp).map(|(w, p)| w / p).collect();
+        let (tw, tp, ratio) = interleaved(5_000, |whole| {
+            let lu = if whole { &mut plain } else { &mut with };
+            lu.refactorise(&jac, gh, true);
+        });
         println!(
-            "factorisation_after_new_jacobian_us,pattern,{:.3},whole_matrix,{:.3},ratio,{:.3}",
-            median(tw),
-            median(tp),
-            median(ratios)
+            "factorisation_after_new_jacobian_us,pattern,{tw:.3},whole_matrix,{tp:.3},ratio,{ratio:.3}"
         );
     }
-    let ratios: Vec<f64> = chain.iter().zip(&diff).map(|(c, d)| c / d).collect();
-    println!("baseline_jacobian_us,{:.3}", median(chain));
-    println!(
-        "jacobian_contact_by_differences_us,{:.3},chain_rule_ratio,{:.3}",
-        median(diff),
-        median(ratios)
-    );
     let opts = Options::default();
     let mut walls = Vec::new();
     let mut last = None;
