@@ -84,22 +84,24 @@ impl Method {
     }
 
     /// The name used on the command line and in outputs.
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
             Method::Ros2 => "ros2",
             Method::Ros34pw2 => "ros34pw2",
         }
     }
+
+    /// Every method by its name, for parsing.
+    const CHOICES: [(&'static str, Method); 2] = [
+        (Method::Ros2.name(), Method::Ros2),
+        (Method::Ros34pw2.name(), Method::Ros34pw2),
+    ];
 }
 
 impl std::str::FromStr for Method {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "ros2" => Ok(Method::Ros2),
-            "ros34pw2" => Ok(Method::Ros34pw2),
-            _ => Err(format!("`{s}`: expected `ros2` or `ros34pw2`")),
-        }
+        crate::parse_choice(s, &Method::CHOICES)
     }
 }
 

@@ -39,6 +39,21 @@ pub mod wagon;
 /// Gravitational acceleration of the model (m/s^2), as emitted from `model/`.
 pub const GRAVITY: f64 = threepiece_generated::wagon::GRAVITY;
 
+/// The value named `s` among `choices` (name, value), for the `FromStr` of a choice on the command line; otherwise
+/// the message "`s`: expected `a` or `b`" (`a`, `b` or `c` for three).
+pub fn parse_choice<T: Copy>(s: &str, choices: &[(&str, T)]) -> Result<T, String> {
+    if let Some(&(_, v)) = choices.iter().find(|(name, _)| *name == s) {
+        return Ok(v);
+    }
+    let names: Vec<String> = choices.iter().map(|(n, _)| format!("`{n}`")).collect();
+    let listed = match names.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
+    };
+    Err(format!("`{s}`: expected {listed}"))
+}
+
 /// An error and its causes in one line, `error: cause: cause` (a cause whose text the error already holds is not
 /// repeated), as the command line prints them and the sweep records them.
 pub fn error_chain(e: &dyn std::error::Error) -> String {
@@ -52,4 +67,29 @@ pub fn error_chain(e: &dyn std::error::Error) -> String {
         src = c.source();
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_choice;
+
+    #[test]
+    fn a_choice_is_found_by_its_name_and_an_unknown_one_lists_them_all() {
+        let two = [("stuck", 0), ("sliding", 1)];
+        assert_eq!(parse_choice("sliding", &two), Ok(1));
+        assert_eq!(
+            parse_choice("slid", &two),
+            Err("`slid`: expected `stuck` or `sliding`".to_string())
+        );
+        let three = [("a", 'a'), ("b", 'b'), ("c", 'c')];
+        assert_eq!(parse_choice("c", &three), Ok('c'));
+        assert_eq!(
+            parse_choice("d", &three),
+            Err("`d`: expected `a`, `b` or `c`".to_string())
+        );
+        assert_eq!(
+            parse_choice("x", &[("only", ())]),
+            Err("`x`: expected `only`".to_string())
+        );
+    }
 }

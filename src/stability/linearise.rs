@@ -21,11 +21,13 @@ pub enum ElementState {
 impl std::str::FromStr for ElementState {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "stuck" => Ok(ElementState::Stuck),
-            "sliding" => Ok(ElementState::Sliding),
-            _ => Err(format!("`{s}`: expected `stuck` or `sliding`")),
-        }
+        crate::parse_choice(
+            s,
+            &[
+                ("stuck", ElementState::Stuck),
+                ("sliding", ElementState::Sliding),
+            ],
+        )
     }
 }
 

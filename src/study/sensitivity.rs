@@ -66,11 +66,13 @@ pub enum Derivatives {
 impl std::str::FromStr for Derivatives {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "generated" => Ok(Derivatives::Generated),
-            "differences" => Ok(Derivatives::Differences),
-            _ => Err(format!("`{s}`: expected `generated` or `differences`")),
-        }
+        crate::parse_choice(
+            s,
+            &[
+                ("generated", Derivatives::Generated),
+                ("differences", Derivatives::Differences),
+            ],
+        )
     }
 }
 
