@@ -320,6 +320,13 @@ struct WheelEval {
     sgn: f64,
     /// cos of the table's contact angle, which projects the vertical approach on the normal
     cos_d: f64,
+    /// the penetration rate's derivatives in the wheel's vertical approach `dz + sgn b0 droll` (through the
+    /// contact angle's change) and in the wheelset's lateral velocity (the table's slopes), at the state
+    pen_rate_dapproach: f64,
+    pen_rate_dshift_rate: f64,
+    /// the penetration along the normal (m) and its rate (m/s), on which the contact damping acts
+    pen: f64,
+    pen_rate: f64,
     /// sin and cos of the contact angle that turns the contact frame's forces into the track frame
     sd: f64,
     cd: f64,
@@ -695,8 +702,30 @@ impl System {
         self.wagon.set_fixed(on)
     }
 
+    /// Each wheel's penetration along the contact normal (m) and its rate (m/s), the normal approach of wheel and
+    /// rail on which the contact damping acts, at state `x` and time `t` (wheels in the order of the outputs:
+    /// wheelset 1 left, right, wheelset 2 left, ...).
+    pub fn wheel_penetrations(&mut self, t: f64, x: &[f64]) -> Result<[[f64; 2]; 8], SystemError> {
+        let q: &[f64; N_DOF] = x[..N_DOF].try_into().unwrap();
+        let qd: &[f64; N_DOF] = x[N_DOF..2 * N_DOF].try_into().unwrap();
+        let ti = self.track_inputs(t);
+        self.wagon
+            .elements(q, qd, &ti, &mut self.ws.e, &mut self.ws.e_dot);
+        let mut out = [[0.0; 2]; 8];
+        for ws in 0..4 {
+            for (k, w) in self
+                .wheelset_wheels(t, ws, &ti, q, qd, None)?
+                .iter()
+                .enumerate()
+            {
+                out[2 * ws + k] = [w.pen, w.pen_rate];
+            }
+        }
+        Ok(out)
+    }
+
     /// True when F(t1, x) = F(t0, x) for every x: F depends on time only through the track inputs at the bodies'
-    /// stations, the rail irregularities under the wheelsets and the frame's speed, so when these are the same at
+    /// stations, the rail irregularities under the wheelsets (offsets and slopes) and the frame's speed, so when these are the same at
     /// both times (straight or constant curve, no irregularity there, no ramp) the system is autonomous between them.
     pub fn same_inputs(&self, t0: f64, t1: f64) -> bool {
         if self.speed_at(t0) != self.speed_at(t1)
@@ -704,12 +733,15 @@ impl System {
         {
             return false;
         }
+        // the rails' offsets and slopes (the contact damping takes their velocities)
         self.model.wheelset_body.iter().all(|&b| {
-            let (a, c) = (
-                self.cfg.irregularities.rails(self.station(b, t0)),
-                self.cfg.irregularities.rails(self.station(b, t1)),
-            );
-            (a.left_y, a.left_z, a.right_y, a.right_z) == (c.left_y, c.left_z, c.right_y, c.right_z)
+            self.cfg
+                .irregularities
+                .rails_and_slopes(self.station(b, t0))
+                == self
+                    .cfg
+                    .irregularities
+                    .rails_and_slopes(self.station(b, t1))
         })
     }
 
@@ -747,8 +779,11 @@ impl System {
         let b = self.model.wheelset_body[ws];
         let qd_ws = &qd[6 * b..6 * b + 6];
         let s_ws = self.station(b, t);
-        let rails = self.cfg.irregularities.rails(s_ws);
+        let (rails, slopes) = self.cfg.irregularities.rails_and_slopes(s_ws);
+        let speed = self.speed_at(t);
         let y_rel = q[6 * b + 1] - rails.alignment();
+        // the shift's rate against the rails, which move under the wheelset at the speed times their slope
+        let y_rel_rate = qd_ws[1] - speed * slopes.alignment();
         // the table at the wheelset's shift and yaw, unless the caller has it (the Jacobian's differences in the
         // other coordinates)
         let tab = match table {
@@ -761,7 +796,11 @@ impl System {
         let droll = (q[6 * b + 3] - eqr)
             - (tab.roll.0 - self.model.table_ref.1)
             - rails.cross_level() / (2.0 * b0);
-        let speed = self.speed_at(t);
+        // their rates: the wheelset's own velocities less the rigid contact's (the table's slopes in the shift, the
+        // rails' motion)
+        let dz_rate = qd_ws[2] - tab.z.1 * y_rel_rate - speed * slopes.vertical();
+        let droll_rate =
+            qd_ws[3] - tab.roll.1 * y_rel_rate - speed * slopes.cross_level() / (2.0 * b0);
         Ok([0usize, 1].map(|k| {
             let (side, sgn) = if k == 0 {
                 (Side::Left, 1.0)
@@ -773,14 +812,20 @@ impl System {
             // the dynamic penetration along the contact normal (paper eq. 14): the wheel's vertical position below
             // its rigid contact configuration, projected on the normal (a vertical approach dz closes the normal gap
             // by dz cos(delta))
-            let cos_d = if k == 0 {
-                tab.left.angle.0
+            let angle = if k == 0 {
+                tab.left.angle
             } else {
-                tab.right.angle.0
-            }
-            .cos();
-            let pen = -(dz + sgn * b0 * droll) * cos_d;
-            let pen_rate = -(qd_ws[2] + sgn * b0 * qd_ws[3]) * cos_d;
+                tab.right.angle
+            };
+            let (sin_d, cos_d) = angle.0.sin_cos();
+            let approach = dz + sgn * b0 * droll;
+            let pen = -approach * cos_d;
+            // the penetration's rate, on which the contact damping acts: the normal approach of wheel and rail.
+            // Not the wheel's own vertical velocity: a wheelset that follows the rails' irregularity, or rises and
+            // rolls on its profiles as it shifts, does not approach the rail. With the angle's change along the
+            // shift, d(cos)/dt = -sin angle' y_rel_rate.
+            let pen_rate = -(dz_rate + sgn * b0 * droll_rate) * cos_d
+                + approach * sin_d * angle.1 * y_rel_rate;
             let inp = WheelInput {
                 side,
                 y: y_rel,
@@ -807,6 +852,11 @@ impl System {
                 base,
                 sgn,
                 cos_d,
+                pen,
+                pen_rate,
+                pen_rate_dapproach: sin_d * angle.1 * y_rel_rate,
+                pen_rate_dshift_rate: (tab.z.1 + sgn * b0 * tab.roll.1) * cos_d
+                    + approach * sin_d * angle.1,
                 sd,
                 cd,
                 speed,
@@ -1243,21 +1293,30 @@ impl System {
                 let moves_table = col == 6 * b + 1 || col == 6 * b + 5;
                 let gcol = if col < N_DOF { col } else { col - N_DOF };
                 if !moves_table && !self.contact_jacobian_by_differences {
-                    // the direction's unit change of z and roll, and of the wheel rows through G's column
-                    let (uz, ur) = (
+                    // the direction's unit change of y, z and roll, and of the wheel rows through G's column
+                    let (uy, uz, ur) = (
+                        (gcol == 6 * b + 1) as u8 as f64,
                         (gcol == 6 * b + 2) as u8 as f64,
                         (gcol == 6 * b + 3) as u8 as f64,
                     );
                     let mut d = [0.0; N_DOF];
                     for w in &at_state {
-                        let dgap = -(uz + w.sgn * self.model.b0 * ur) * w.cos_d;
+                        let dapproach = uz + w.sgn * self.model.b0 * ur;
+                        let dgap = -dapproach * w.cos_d;
                         let g = |c: usize| gd[(w.base + c, gcol)];
                         let (df, dmz) = if col < N_DOF {
-                            w.derivative(dgap, 0.0, [0.0; 2], g(comp::WHEEL_YAW), 0.0, damping)
+                            w.derivative(
+                                dgap,
+                                dapproach * w.pen_rate_dapproach,
+                                [0.0; 2],
+                                g(comp::WHEEL_YAW),
+                                0.0,
+                                damping,
+                            )
                         } else {
                             w.derivative(
                                 0.0,
-                                dgap,
+                                dgap + uy * w.pen_rate_dshift_rate,
                                 [g(comp::WHEEL_CX), g(comp::WHEEL_CY)],
                                 0.0,
                                 g(comp::WHEEL_YAW),

@@ -315,12 +315,12 @@ fn cross_level_system() -> (threepiece::system::System, Vec<f64>) {
     System::new(cfg).unwrap()
 }
 
-/// The empty wagon of case 4.4 at 30 m/s (it hunts there), with the first friction pair: the system and its
+/// The empty wagon of case 4.4 at 32 m/s (it hunts there: the nonlinear critical speed of this pair is 30.4 m/s), with the first friction pair: the system and its
 /// equilibrium.
-fn empty_wagon_at_30() -> (threepiece::system::System, Vec<f64>) {
+fn empty_wagon_at_32() -> (threepiece::system::System, Vec<f64>) {
     let sc = Scenario::load("4.4").unwrap();
     let mut cfg = simulate::system_config(&sc, sc.adapter_pairs[0], &table());
-    cfg.speed = 30.0;
+    cfg.speed = 32.0;
     threepiece::system::System::new(cfg).unwrap()
 }
 
@@ -428,7 +428,7 @@ fn contact_jacobian_difference(sys: &mut threepiece::system::System, t: f64, x: 
 /// damping, creepages, creep law in (xi, N)) equals central differences of the same contact forces, in each
 /// wheelset's 10 coordinates that hold the contact table: at the loaded wagon's equilibrium, 0.6 s into a
 /// cross-level irregularity (both within 1e-6 of each row's largest entry), and on the empty wagon hunting at
-/// 30 m/s (case 4.4, flange contact, creep forces saturated; within 2e-4, the differences' truncation error).
+/// 32 m/s (case 4.4, flange contact, creep forces saturated; within 2e-4, the differences' truncation error).
 #[test]
 fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
     let (mut sys, x0) = cross_level_system();
@@ -442,7 +442,7 @@ fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
     eprintln!("cross-level: largest relative difference {worst:.3e}");
     assert!(worst < 1e-6, "cross-level: {worst:e}");
     // hunting
-    let (mut sys, mut x) = empty_wagon_at_30();
+    let (mut sys, mut x) = empty_wagon_at_32();
     let mut worst_hunting = 0.0f64;
     let mut largest_y = 0.0f64;
     let mut t = 0.0;
@@ -459,15 +459,68 @@ fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
         1e3 * largest_y
     );
     assert!(largest_y > 4e-3, "not hunting: {largest_y}");
-    // measured 6.5e-5, in the wheelsets' vertical and roll columns only, consistent with the differences' truncation
+    // measured 3.8e-6 (6.5e-5 at 30 m/s, where it hunted before the damping took the approach rate), consistent with the differences' truncation
     // error h^2 N'''/6, which grows as a wheel unloads in flange contact (N ~ base^1.5, N''' ~ base^-1.5); the chain
     // rule takes the Hertz slope in closed form
     assert!(worst_hunting < 2e-4, "hunting: {worst_hunting:e}");
 }
 
+/// The contact damping acts on the normal approach of wheel and rail: each wheel's penetration rate is the time
+/// derivative of its penetration along the motion (central differences of the penetration at t -+ eps, q -+ eps qd),
+/// which moves with the rails under the wheelset (the speed times their slopes) and with the rigid contact's height
+/// and roll along the shift (the table's slopes). Checked 0.6 s into the cross-level wave (the rails move under the
+/// wheels) with the state's velocities and with an added lateral and vertical motion of every wheelset, within 1e-6
+/// of the largest rate. A wheel's own vertical velocity, which the damping took before, misses both terms by up to
+/// some 0.1 m/s there.
+#[test]
+fn contact_damping_takes_the_penetration_rate_along_the_motion() {
+    use threepiece::layout::N_DOF;
+    let (mut sys, mut x) = cross_level_system();
+    let opts = Options::default();
+    let t = 0.6;
+    threepiece::integrate::integrate(&mut sys, &mut x, 0.0, t, 1.0, &opts, |_, _, _| {}).unwrap();
+    let mut moved = x.clone();
+    for (k, &b) in threepiece::layout::WHEELSETS.iter().enumerate() {
+        moved[N_DOF + 6 * b + 1] += 0.05 * (k as f64 + 1.0);
+        moved[N_DOF + 6 * b + 2] -= 0.01 * (k as f64 + 1.0);
+        moved[N_DOF + 6 * b + 3] += 0.003;
+    }
+    let sys_b0 = 0.75; // params/loaded.toml: wheelset.contact_semi_spacing
+    for (name, state) in [("state", &x), ("moved", &moved)] {
+        let at = |sys: &mut threepiece::system::System, dt: f64| {
+            let mut xs = state.clone();
+            for i in 0..N_DOF {
+                xs[i] += dt * state[N_DOF + i];
+            }
+            sys.wheel_penetrations(t + dt, &xs).unwrap()
+        };
+        let eps = 1e-6;
+        let (p0, pp, pm) = (at(&mut sys, 0.0), at(&mut sys, eps), at(&mut sys, -eps));
+        let largest = p0.iter().map(|w| w[1].abs()).fold(0.0, f64::max);
+        let mut worst = 0.0f64;
+        let mut own = 0.0f64;
+        for w in 0..8 {
+            let fd = (pp[w][0] - pm[w][0]) / (2.0 * eps);
+            worst = worst.max((p0[w][1] - fd).abs());
+            // the wheel's own vertical velocity along the normal, which is not the approach
+            let b = threepiece::layout::WHEELSETS[w / 2];
+            let sgn = if w % 2 == 0 { 1.0 } else { -1.0 };
+            let b0 = sys_b0;
+            own = own
+                .max(((state[N_DOF + 6 * b + 2] + sgn * b0 * state[N_DOF + 6 * b + 3]) + fd).abs());
+        }
+        eprintln!(
+            "{name}: largest penetration rate {largest:.3e} m/s, largest difference {worst:.3e}, the wheel's own \
+             vertical velocity misses it by up to {own:.3e} m/s"
+        );
+        assert!(largest > 1e-3, "{name}: the rates are all near zero");
+        assert!(worst < 1e-6 * largest, "{name}: {worst:e} of {largest:e}");
+    }
+}
+
 /// Every nonzero of the Jacobian lies in `System::jacobian_pattern` (which `ReducedLu` reads instead of the whole
 /// matrix): the velocity rows' q, qd and friction-state columns, and the friction states' rows; at the loaded
-/// wagon's equilibrium and in the curve of case 4.3, and on the empty wagon hunting at 30 m/s (flange contact,
+/// wagon's equilibrium and in the curve of case 4.3, and on the empty wagon hunting at 32 m/s (flange contact,
 /// elements sliding). The pattern is also far from full.
 #[test]
 fn the_jacobian_pattern_holds_every_nonzero() {
@@ -527,7 +580,7 @@ fn the_jacobian_pattern_holds_every_nonzero() {
     threepiece::integrate::integrate(&mut sys, &mut x, 0.0, t1, t1, &opts, |_, _, _| {}).unwrap();
     check(&mut sys, t1, &x, "curve");
     // the empty wagon hunting
-    let (mut sys, mut x) = empty_wagon_at_30();
+    let (mut sys, mut x) = empty_wagon_at_32();
     threepiece::integrate::integrate(&mut sys, &mut x, 0.0, 4.3, 4.3, &opts, |_, _, _| {}).unwrap();
     check(&mut sys, 4.3, &x, "hunting");
 }

@@ -104,6 +104,16 @@ impl Harmonics {
             .map(|((w, a), p)| a * (w * s + p).cos())
             .sum()
     }
+
+    /// d/ds of [`Harmonics::at`].
+    pub fn slope(&self, s: f64) -> f64 {
+        self.omega
+            .iter()
+            .zip(&self.amplitude)
+            .zip(&self.phase)
+            .map(|((w, a), p)| -a * w * (w * s + p).sin())
+            .sum()
+    }
 }
 
 /// SplitMix64 (Steele, Lea, Flood 2014): a small generator whose output is fixed by its definition.
@@ -169,6 +179,16 @@ impl Sinusoid {
             return 0.0;
         }
         self.amplitude * (2.0 * std::f64::consts::PI * x / self.wavelength).sin()
+    }
+
+    /// d/ds of [`Sinusoid::at`] (zero outside the stretch; the slope jumps at its ends).
+    pub fn slope(&self, s: f64) -> f64 {
+        let x = s - self.start;
+        if x < 0.0 || x > self.cycles * self.wavelength {
+            return 0.0;
+        }
+        let k = 2.0 * std::f64::consts::PI / self.wavelength;
+        self.amplitude * k * (k * x).cos()
     }
 }
 
@@ -261,6 +281,19 @@ impl Measured {
             self.values[i - 1][k] + t * (self.values[i][k] - self.values[i - 1][k])
         })
     }
+
+    /// d/ds of [`Measured::at`]: the slope of the row interval that holds s (zero outside the measured stretch).
+    pub fn slope(&self, s: f64) -> [f64; 4] {
+        if s < self.s[0] || s > self.s[self.s.len() - 1] {
+            return [0.0; 4];
+        }
+        let i = self
+            .s
+            .partition_point(|&x| x <= s)
+            .clamp(1, self.s.len() - 1);
+        let ds = self.s[i] - self.s[i - 1];
+        std::array::from_fn(|k| (self.values[i][k] - self.values[i - 1][k]) / ds)
+    }
 }
 
 /// Random components sampled every `ds` (m) from `s0`, read back by Catmull-Rom interpolation (continuous first
@@ -275,23 +308,30 @@ pub struct Sampled {
 }
 
 impl Sampled {
-    fn at(&self, s: f64) -> [f64; 4] {
+    /// The components at s and their slopes d/ds (the Catmull-Rom cubic's derivative, continuous).
+    fn at(&self, s: f64) -> ([f64; 4], [f64; 4]) {
         let u = (s - self.s0) / self.ds;
         let n = self.values.len();
         if u < 0.0 || n < 4 || u > (n - 1) as f64 {
-            return [0.0; 4];
+            return ([0.0; 4], [0.0; 4]);
         }
         let i = (u.floor() as usize).min(n - 2);
         let t = u - i as f64;
         let p = |k: isize| self.values[(i as isize + k).clamp(0, n as isize - 1) as usize];
         let (p0, p1, p2, p3) = (p(-1), p(0), p(1), p(2));
-        std::array::from_fn(|c| {
+        let mut v = [0.0; 4];
+        let mut dv = [0.0; 4];
+        for c in 0..4 {
             let (a, b, cc, d) = (p0[c], p1[c], p2[c], p3[c]);
-            0.5 * (2.0 * b
-                + (cc - a) * t
-                + (2.0 * a - 5.0 * b + 4.0 * cc - d) * t * t
-                + (3.0 * (b - cc) + d - a) * t * t * t)
-        })
+            let (c1, c2, c3) = (
+                cc - a,
+                2.0 * a - 5.0 * b + 4.0 * cc - d,
+                3.0 * (b - cc) + d - a,
+            );
+            v[c] = 0.5 * (2.0 * b + c1 * t + c2 * t * t + c3 * t * t * t);
+            dv[c] = 0.5 * (c1 + 2.0 * c2 * t + 3.0 * c3 * t * t) / self.ds;
+        }
+        (v, dv)
     }
 }
 
@@ -411,48 +451,73 @@ impl Irregularities {
         values
     }
 
-    /// The random components by their harmonics, with a 10 m fade in and out.
-    fn random_components(&self, s: f64) -> [f64; 4] {
+    /// The random components by their harmonics, with a 10 m fade in and out, and their slopes d/ds.
+    fn random_components(&self, s: f64) -> ([f64; 4], [f64; 4]) {
         let mut v = [0.0; 4];
+        let mut dv = [0.0; 4];
         if s >= self.random_start && s <= self.random_end {
             // fade in and out over 10 m so that the track starts and ends smooth
-            let ramp = ((s - self.random_start) / 10.0)
-                .min((self.random_end - s) / 10.0)
-                .clamp(0.0, 1.0);
+            let (up, down) = ((s - self.random_start) / 10.0, (self.random_end - s) / 10.0);
+            let ramp = up.min(down).clamp(0.0, 1.0);
+            let ramp_slope = if ramp >= 1.0 {
+                0.0
+            } else if up <= down {
+                0.1
+            } else {
+                -0.1
+            };
             for (c, h) in &self.random {
-                v[component_index(*c)] += ramp * h.at(s - self.random_start);
+                let x = s - self.random_start;
+                let i = component_index(*c);
+                let a = h.at(x);
+                v[i] += ramp * a;
+                dv[i] += ramp * h.slope(x) + ramp_slope * a;
             }
         }
-        v
+        (v, dv)
     }
 
     /// Components (alignment, cross-level, vertical, gauge) at s (m).
     pub fn components(&self, s: f64) -> [f64; 4] {
-        let mut v = match &self.sampled {
+        self.components_and_slopes(s).0
+    }
+
+    /// Components (alignment, cross-level, vertical, gauge) at s (m), and their slopes d/ds (-).
+    pub fn components_and_slopes(&self, s: f64) -> ([f64; 4], [f64; 4]) {
+        let (mut v, mut dv) = match &self.sampled {
             Some(g) => g.at(s),
             None => self.random_components(s),
         };
         for si in &self.sinusoids {
             v[component_index(si.component)] += si.at(s);
+            dv[component_index(si.component)] += si.slope(s);
         }
         if let Some(m) = &self.measured {
-            let x = m.at(s);
+            let (x, dx) = (m.at(s), m.slope(s));
             for k in 0..4 {
                 v[k] += x[k];
+                dv[k] += dx[k];
             }
         }
-        v
+        (v, dv)
     }
 
     /// Rail offsets at s (m).
     pub fn rails(&self, s: f64) -> RailOffsets {
-        let [a, c, z, g] = self.components(s);
-        RailOffsets {
+        self.rails_and_slopes(s).0
+    }
+
+    /// Rail offsets at s (m) and their slopes d/ds (-): a wheel running at speed V sees its rail move at V times
+    /// the slope.
+    pub fn rails_and_slopes(&self, s: f64) -> (RailOffsets, RailOffsets) {
+        let (v, dv) = self.components_and_slopes(s);
+        let rails = |[a, c, z, g]: [f64; 4]| RailOffsets {
             left_y: a + 0.5 * g,
             left_z: z + 0.5 * c,
             right_y: a - 0.5 * g,
             right_z: z - 0.5 * c,
-        }
+        };
+        (rails(v), rails(dv))
     }
 }
 
@@ -602,11 +667,74 @@ mod tests {
         let fast = irr.sample_random(0.05, 5000);
         let mut worst = 0.0f64;
         for (j, v) in fast.iter().enumerate().step_by(7) {
-            let exact = irr.random_components(10.0 + j as f64 * 0.05);
+            let exact = irr.random_components(10.0 + j as f64 * 0.05).0;
             for c in 0..4 {
                 worst = worst.max((v[c] - exact[c]).abs());
             }
         }
         assert!(worst < 1e-12, "worst difference {worst:e} m");
+    }
+
+    /// The slopes that the contact's rail velocities take (V d/ds) are the derivatives of the offsets: against
+    /// central differences of the offsets over 1e-5 m, for each source (FRA samples, the harmonics themselves with
+    /// their fade, a sinusoid, a measured file), away from the points where a slope jumps.
+    #[test]
+    fn rail_slopes_are_the_derivatives_of_the_offsets() {
+        let fra = Irregularities::fra(5, 3, 10.0, 200.0);
+        let harmonics = Irregularities {
+            sampled: None,
+            ..fra.clone()
+        };
+        let sinusoid = Irregularities {
+            sinusoids: vec![Sinusoid {
+                component: Component::Vertical,
+                amplitude: 0.005,
+                wavelength: 8.0,
+                start: 20.0,
+                cycles: 4.0,
+            }],
+            ..Default::default()
+        };
+        let measured = Irregularities {
+            measured: Some(
+                Measured::parse(
+                    "s_m,alignment_mm,crosslevel_mm,vertical_mm,gauge_mm\n0,0,0,0,0\n50,2,-3,1,0.5\n100,0,0,0,0\n",
+                    Path::new("m.csv"),
+                )
+                .unwrap(),
+            ),
+            ..Default::default()
+        };
+        let eps = 1e-5;
+        for (name, irr) in [
+            ("fra", &fra),
+            ("harmonics", &harmonics),
+            ("sinusoid", &sinusoid),
+            ("measured", &measured),
+        ] {
+            let mut largest = 0.0f64;
+            for k in 0..400 {
+                // not on a sample (every 0.05 m), a fade's end, a sinusoid's ends or a measured row
+                let s = 12.3456 + 0.4567 * k as f64;
+                let (r, dr) = irr.rails_and_slopes(s);
+                let (p, m) = (irr.rails(s + eps), irr.rails(s - eps));
+                assert_eq!(r, irr.rails(s));
+                for (d, (a, b)) in [
+                    (dr.left_y, (p.left_y, m.left_y)),
+                    (dr.left_z, (p.left_z, m.left_z)),
+                    (dr.right_y, (p.right_y, m.right_y)),
+                    (dr.right_z, (p.right_z, m.right_z)),
+                ] {
+                    let fd = (a - b) / (2.0 * eps);
+                    assert!(
+                        (d - fd).abs() < 1e-6 * (1.0 + fd.abs()) + 1e-8,
+                        "{name} at {s} m: slope {d:e}, differences {fd:e}"
+                    );
+                    largest = largest.max(d.abs());
+                }
+            }
+            // the check saw slopes, not only zeros
+            assert!(largest > 1e-5, "{name}: largest slope {largest:e}");
+        }
     }
 }
