@@ -679,6 +679,18 @@ impl Check<'_> {
         let vehicle = raw.vehicle.map(|v| v.0).unwrap_or_else(|| "loaded".into());
         let params = if crate::params::BUILTIN.iter().any(|(n, _, _)| *n == vehicle) {
             Params::builtin_or_file(&vehicle)?
+        } else if !base.join(&vehicle).is_file() {
+            // neither a built-in set nor a file: the scenario's field is wrong, not a parameter file
+            let known: Vec<&str> = crate::params::BUILTIN.iter().map(|b| b.0).collect();
+            return Err(ScenarioError::Field {
+                file: self.file.to_path_buf(),
+                field: "vehicle".into(),
+                message: format!(
+                    "`{vehicle}` is neither a built-in vehicle ({}) nor a parameter file ({} does not exist)",
+                    known.join(", "),
+                    base.join(&vehicle).display()
+                ),
+            });
         } else {
             Params::load(&base.join(&vehicle))?
         };

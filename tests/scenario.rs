@@ -196,7 +196,8 @@ fn bad_scenarios_get_typed_errors_naming_file_and_field() {
         (edit("type = \"curve\"", "type = \"straight\""), "NotForKind", vec!["track[0].radius_m", "straight"]),
         (edit("type = \"sinusoidal\"", "type = \"none\""), "NotForKind", vec!["irregularity.component", "none"]),
         // files the scenario names
-        (edit("vehicle = \"empty\"", "vehicle = \"no/such/wagon.toml\""), "Param", vec!["no/such/wagon.toml"]),
+        (edit("vehicle = \"empty\"", "vehicle = \"no/such/wagon.toml\""), "Field", vec!["`vehicle`", "no/such/wagon.toml", "does not exist", "loaded"]),
+        (edit("vehicle = \"empty\"", "vehicle = \"straight\""), "Field", vec!["`vehicle`", "straight", "built-in vehicle", "empty-1067"]),
         (edit("wheel_rail = 0.3", "wheel_rail = 0.3\nfile = \"no_such_friction.toml\""), "Param", vec!["no_such_friction.toml"]),
         // malformed TOML
         (edit("[contact]", "[contact"), "Syntax", vec!["not valid TOML", "line"]),
@@ -211,18 +212,20 @@ fn bad_scenarios_get_typed_errors_naming_file_and_field() {
     }
 }
 
-/// The `Param` variant wraps the vehicle file's own error (for `vehicle = "no/such/wagon.toml"`).
+/// The `Param` variant wraps the vehicle file's own error: a file that exists but is not a parameter file (here the
+/// scenario itself). A vehicle that is neither a built-in set nor a file is the scenario's field error (above).
 #[test]
-fn a_missing_vehicle_file_is_a_param_error() {
-    let err = parse(&edit(
-        "vehicle = \"empty\"",
-        "vehicle = \"no/such/wagon.toml\"",
-    ))
-    .unwrap_err();
-    assert!(matches!(
-        err,
-        ScenarioError::Param(threepiece::params::ParamError::Io { .. })
-    ));
+fn a_vehicle_file_that_is_no_parameter_file_is_a_param_error() {
+    let dir = std::env::temp_dir().join(format!("threepiece-veh-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("wagon.toml"), "not = [a parameter file\n").unwrap();
+    let text = edit("vehicle = \"empty\"", "vehicle = \"wagon.toml\"");
+    let err = Scenario::from_toml_str(&text, Path::new("bad.toml"), &dir).unwrap_err();
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(
+        matches!(err, ScenarioError::Param(_)) && err.to_string().contains("wagon.toml"),
+        "{err}"
+    );
 }
 
 /// One TOML value, valid or not for any key: numbers (finite, huge, negative, NaN, infinite), texts (the choices and
