@@ -324,6 +324,8 @@ struct WheelEval {
     /// contact angle's change) and in the wheelset's lateral velocity (the table's slopes), at the state
     pen_rate_dapproach: f64,
     pen_rate_dshift_rate: f64,
+    /// and in the wheelset's yaw rate (a yaw table's slopes in the yaw; zero without a yaw dimension)
+    pen_rate_dyaw_rate: f64,
     /// the penetration along the normal (m) and its rate (m/s), on which the contact damping acts
     pen: f64,
     pen_rate: f64,
@@ -798,9 +800,13 @@ impl System {
             - rails.cross_level() / (2.0 * b0);
         // their rates: the wheelset's own velocities less the rigid contact's (the table's slopes in the shift, the
         // rails' motion)
-        let dz_rate = qd_ws[2] - tab.z.1 * y_rel_rate - speed * slopes.vertical();
-        let droll_rate =
-            qd_ws[3] - tab.roll.1 * y_rel_rate - speed * slopes.cross_level() / (2.0 * b0);
+        let ys = tab.yaw_slopes;
+        let yaw_rate = qd_ws[5];
+        let dz_rate = qd_ws[2] - tab.z.1 * y_rel_rate - ys.z * yaw_rate - speed * slopes.vertical();
+        let droll_rate = qd_ws[3]
+            - tab.roll.1 * y_rel_rate
+            - ys.roll * yaw_rate
+            - speed * slopes.cross_level() / (2.0 * b0);
         Ok([0usize, 1].map(|k| {
             let (side, sgn) = if k == 0 {
                 (Side::Left, 1.0)
@@ -812,20 +818,20 @@ impl System {
             // the dynamic penetration along the contact normal (paper eq. 14): the wheel's vertical position below
             // its rigid contact configuration, projected on the normal (a vertical approach dz closes the normal gap
             // by dz cos(delta))
-            let angle = if k == 0 {
-                tab.left.angle
+            let (angle, angle_yaw) = if k == 0 {
+                (tab.left.angle, ys.left_angle)
             } else {
-                tab.right.angle
+                (tab.right.angle, ys.right_angle)
             };
             let (sin_d, cos_d) = angle.0.sin_cos();
             let approach = dz + sgn * b0 * droll;
             let pen = -approach * cos_d;
             // the penetration's rate, on which the contact damping acts: the normal approach of wheel and rail.
             // Not the wheel's own vertical velocity: a wheelset that follows the rails' irregularity, or rises and
-            // rolls on its profiles as it shifts, does not approach the rail. With the angle's change along the
-            // shift, d(cos)/dt = -sin angle' y_rel_rate.
+            // rolls on its profiles as it shifts (and yaws, with a yaw table), does not approach the rail. With the
+            // angle's change, d(cos)/dt = -sin (angle' y_rel_rate + angle_yaw yaw_rate).
             let pen_rate = -(dz_rate + sgn * b0 * droll_rate) * cos_d
-                + approach * sin_d * angle.1 * y_rel_rate;
+                + approach * sin_d * (angle.1 * y_rel_rate + angle_yaw * yaw_rate);
             let inp = WheelInput {
                 side,
                 y: y_rel,
@@ -854,9 +860,11 @@ impl System {
                 cos_d,
                 pen,
                 pen_rate,
-                pen_rate_dapproach: sin_d * angle.1 * y_rel_rate,
+                pen_rate_dapproach: sin_d * (angle.1 * y_rel_rate + angle_yaw * yaw_rate),
                 pen_rate_dshift_rate: (tab.z.1 + sgn * b0 * tab.roll.1) * cos_d
                     + approach * sin_d * angle.1,
+                pen_rate_dyaw_rate: (ys.z + sgn * b0 * ys.roll) * cos_d
+                    + approach * sin_d * angle_yaw,
                 sd,
                 cd,
                 speed,
@@ -1293,11 +1301,12 @@ impl System {
                 let moves_table = col == 6 * b + 1 || col == 6 * b + 5;
                 let gcol = if col < N_DOF { col } else { col - N_DOF };
                 if !moves_table && !self.contact_jacobian_by_differences {
-                    // the direction's unit change of y, z and roll, and of the wheel rows through G's column
-                    let (uy, uz, ur) = (
+                    // the direction's unit change of y, z, roll and yaw, and of the wheel rows through G's column
+                    let (uy, uz, ur, uyaw) = (
                         (gcol == 6 * b + 1) as u8 as f64,
                         (gcol == 6 * b + 2) as u8 as f64,
                         (gcol == 6 * b + 3) as u8 as f64,
+                        (gcol == 6 * b + 5) as u8 as f64,
                     );
                     let mut d = [0.0; N_DOF];
                     for w in &at_state {
@@ -1316,7 +1325,7 @@ impl System {
                         } else {
                             w.derivative(
                                 0.0,
-                                dgap + uy * w.pen_rate_dshift_rate,
+                                dgap + uy * w.pen_rate_dshift_rate + uyaw * w.pen_rate_dyaw_rate,
                                 [g(comp::WHEEL_CX), g(comp::WHEEL_CY)],
                                 0.0,
                                 g(comp::WHEEL_YAW),

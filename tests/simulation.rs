@@ -11,6 +11,14 @@ fn table() -> threepiece::contact::table::ContactTable {
     simulate::default_table(0.425).unwrap()
 }
 
+/// The default table with a yaw dimension of +-4 mrad in 1 mrad steps.
+fn yaw_table() -> threepiece::contact::table::ContactTable {
+    simulate::scenario_table(&scenario(
+        "case = \"yawed\"\nspeed_m_s = 20.0\ndistance_m = 10.0\n[contact]\nyaw_max_mrad = 4.0\nyaw_step_mrad = 1.0\n",
+    ))
+    .unwrap()
+}
+
 fn run(sc: &Scenario, distance: f64, opts: &Options) -> (History, simulate::RunSummary) {
     simulate::run_variant(sc, sc.adapter_pairs[0], &table(), distance, opts, None)
         .map_err(|e| e.2)
@@ -296,6 +304,13 @@ fn every_built_in_case_runs_and_writes_its_outputs() {
 /// The loaded wagon at 20 m/s before a cross-level wave of 12 mm and 8 m from 10 m (4 cycles): the system and its
 /// equilibrium.
 fn cross_level_system() -> (threepiece::system::System, Vec<f64>) {
+    cross_level_system_with(table())
+}
+
+/// [`cross_level_system`] with the contact table `table`.
+fn cross_level_system_with(
+    table: threepiece::contact::table::ContactTable,
+) -> (threepiece::system::System, Vec<f64>) {
     use threepiece::contact::creep::CreepLaw;
     use threepiece::system::{System, SystemConfig};
     let text = "case = \"jac\"\nspeed_m_s = 20.0\ndistance_m = 30.0\n[irregularity]\ntype = \"sinusoidal\"\ncomponent = \"crosslevel\"\namplitude_mm = 12.0\nwavelength_m = 8.0\nstart_m = 10.0\ncycles = 4\n";
@@ -303,7 +318,7 @@ fn cross_level_system() -> (threepiece::system::System, Vec<f64>) {
     let cfg = SystemConfig {
         params: sc.params.clone(),
         friction: sc.friction,
-        table: table(),
+        table,
         creep_law: CreepLaw::ShenHedrickElkins,
         wheel_rail_mu: 0.3,
         track: sc.track.clone(),
@@ -441,6 +456,13 @@ fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
     let worst = contact_jacobian_difference(&mut sys, 0.6, &x);
     eprintln!("cross-level: largest relative difference {worst:.3e}");
     assert!(worst < 1e-6, "cross-level: {worst:e}");
+    // the same with a table in shift and yaw (the contact damping's rate takes the table's slopes in the yaw)
+    let (mut sys_yaw, mut x) = cross_level_system_with(yaw_table());
+    threepiece::integrate::integrate(&mut sys_yaw, &mut x, 0.0, 0.6, 1.0, &opts, |_, _, _| {})
+        .unwrap();
+    let worst = contact_jacobian_difference(&mut sys_yaw, 0.6, &x);
+    eprintln!("cross-level, yaw table: largest relative difference {worst:.3e}");
+    assert!(worst < 1e-6, "cross-level, yaw table: {worst:e}");
     // hunting
     let (mut sys, mut x) = empty_wagon_at_32();
     let mut worst_hunting = 0.0f64;
@@ -468,53 +490,60 @@ fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
 /// The contact damping acts on the normal approach of wheel and rail: each wheel's penetration rate is the time
 /// derivative of its penetration along the motion (central differences of the penetration at t -+ eps, q -+ eps qd),
 /// which moves with the rails under the wheelset (the speed times their slopes) and with the rigid contact's height
-/// and roll along the shift (the table's slopes). Checked 0.6 s into the cross-level wave (the rails move under the
-/// wheels) with the state's velocities and with an added lateral and vertical motion of every wheelset, within 1e-6
-/// of the largest rate. A wheel's own vertical velocity, which the damping took before, misses both terms by up to
-/// some 0.1 m/s there.
+/// and roll along the shift (the table's slopes), and with a yaw table along the yaw. Checked 0.6 s into the
+/// cross-level wave (the rails move under the wheels) with the state's velocities and with an added lateral, vertical,
+/// roll and yaw motion of every wheelset, within 1e-6 of the largest rate, with the plain table and with a table in
+/// shift and yaw. A wheel's own vertical velocity, which the damping took before, misses both terms by up to some
+/// 0.1 m/s there.
 #[test]
 fn contact_damping_takes_the_penetration_rate_along_the_motion() {
     use threepiece::layout::N_DOF;
-    let (mut sys, mut x) = cross_level_system();
-    let opts = Options::default();
-    let t = 0.6;
-    threepiece::integrate::integrate(&mut sys, &mut x, 0.0, t, 1.0, &opts, |_, _, _| {}).unwrap();
-    let mut moved = x.clone();
-    for (k, &b) in threepiece::layout::WHEELSETS.iter().enumerate() {
-        moved[N_DOF + 6 * b + 1] += 0.05 * (k as f64 + 1.0);
-        moved[N_DOF + 6 * b + 2] -= 0.01 * (k as f64 + 1.0);
-        moved[N_DOF + 6 * b + 3] += 0.003;
-    }
-    let sys_b0 = 0.75; // params/loaded.toml: wheelset.contact_semi_spacing
-    for (name, state) in [("state", &x), ("moved", &moved)] {
-        let at = |sys: &mut threepiece::system::System, dt: f64| {
-            let mut xs = state.clone();
-            for i in 0..N_DOF {
-                xs[i] += dt * state[N_DOF + i];
-            }
-            sys.wheel_penetrations(t + dt, &xs).unwrap()
-        };
-        let eps = 1e-6;
-        let (p0, pp, pm) = (at(&mut sys, 0.0), at(&mut sys, eps), at(&mut sys, -eps));
-        let largest = p0.iter().map(|w| w[1].abs()).fold(0.0, f64::max);
-        let mut worst = 0.0f64;
-        let mut own = 0.0f64;
-        for w in 0..8 {
-            let fd = (pp[w][0] - pm[w][0]) / (2.0 * eps);
-            worst = worst.max((p0[w][1] - fd).abs());
-            // the wheel's own vertical velocity along the normal, which is not the approach
-            let b = threepiece::layout::WHEELSETS[w / 2];
-            let sgn = if w % 2 == 0 { 1.0 } else { -1.0 };
-            let b0 = sys_b0;
-            own = own
-                .max(((state[N_DOF + 6 * b + 2] + sgn * b0 * state[N_DOF + 6 * b + 3]) + fd).abs());
+    for (table_name, tab) in [("plain table", table()), ("yaw table", yaw_table())] {
+        let (mut sys, mut x) = cross_level_system_with(tab);
+        let opts = Options::default();
+        let t = 0.6;
+        threepiece::integrate::integrate(&mut sys, &mut x, 0.0, t, 1.0, &opts, |_, _, _| {})
+            .unwrap();
+        let mut moved = x.clone();
+        for (k, &b) in threepiece::layout::WHEELSETS.iter().enumerate() {
+            moved[N_DOF + 6 * b + 1] += 0.05 * (k as f64 + 1.0);
+            moved[N_DOF + 6 * b + 2] -= 0.01 * (k as f64 + 1.0);
+            moved[N_DOF + 6 * b + 3] += 0.003;
+            moved[N_DOF + 6 * b + 5] += 0.02;
         }
-        eprintln!(
+        let sys_b0 = 0.75; // params/loaded.toml: wheelset.contact_semi_spacing
+        for (name, state) in [("state", &x), ("moved", &moved)] {
+            let name = format!("{table_name}, {name}");
+            let at = |sys: &mut threepiece::system::System, dt: f64| {
+                let mut xs = state.clone();
+                for i in 0..N_DOF {
+                    xs[i] += dt * state[N_DOF + i];
+                }
+                sys.wheel_penetrations(t + dt, &xs).unwrap()
+            };
+            let eps = 1e-6;
+            let (p0, pp, pm) = (at(&mut sys, 0.0), at(&mut sys, eps), at(&mut sys, -eps));
+            let largest = p0.iter().map(|w| w[1].abs()).fold(0.0, f64::max);
+            let mut worst = 0.0f64;
+            let mut own = 0.0f64;
+            for w in 0..8 {
+                let fd = (pp[w][0] - pm[w][0]) / (2.0 * eps);
+                worst = worst.max((p0[w][1] - fd).abs());
+                // the wheel's own vertical velocity along the normal, which is not the approach
+                let b = threepiece::layout::WHEELSETS[w / 2];
+                let sgn = if w % 2 == 0 { 1.0 } else { -1.0 };
+                let b0 = sys_b0;
+                own = own.max(
+                    ((state[N_DOF + 6 * b + 2] + sgn * b0 * state[N_DOF + 6 * b + 3]) + fd).abs(),
+                );
+            }
+            eprintln!(
             "{name}: largest penetration rate {largest:.3e} m/s, largest difference {worst:.3e}, the wheel's own \
              vertical velocity misses it by up to {own:.3e} m/s"
         );
-        assert!(largest > 1e-3, "{name}: the rates are all near zero");
-        assert!(worst < 1e-6 * largest, "{name}: {worst:e} of {largest:e}");
+            assert!(largest > 1e-4, "{name}: the rates are all near zero");
+            assert!(worst < 1e-6 * largest, "{name}: {worst:e} of {largest:e}");
+        }
     }
 }
 

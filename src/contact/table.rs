@@ -762,13 +762,25 @@ pub struct SideValues {
     pub x: (f64, f64),
 }
 
-/// Table quantities at a shift: each (value, d/dy).
+/// Table quantities at a shift: each (value, d/dy); with a yaw dimension also the slopes in the yaw.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Interpolated {
     pub roll: (f64, f64),
     pub z: (f64, f64),
     pub left: SideValues,
     pub right: SideValues,
+    /// d/d(yaw) (per rad) of the rigid roll, the height and the left and right contact angles (zero for a table
+    /// without a yaw dimension; piecewise constant, the interpolation in yaw being linear)
+    pub yaw_slopes: YawSlopes,
+}
+
+/// The slopes in the wheelset's yaw of [`Interpolated`]'s rigid roll, height and contact angles (per rad).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct YawSlopes {
+    pub roll: f64,
+    pub z: f64,
+    pub left_angle: f64,
+    pub right_angle: f64,
 }
 
 impl TableInterp {
@@ -795,6 +807,7 @@ impl TableInterp {
             x: c(o + 6),
         };
         Ok(Interpolated {
+            yaw_slopes: YawSlopes::default(),
             roll: c(0),
             z: c(1),
             left: side(2),
@@ -956,7 +969,8 @@ pub struct YawInterp {
 }
 
 impl YawInterp {
-    /// Values at shift `y` and yaw `yaw` (rad); slopes are those in y. An error outside either range.
+    /// Values at shift `y` and yaw `yaw` (rad); slopes in y, and in yaw (`yaw_slopes`). An error outside either
+    /// range.
     pub fn at(&self, y: f64, yaw: f64) -> Result<Interpolated, TableError> {
         let n = self.yaws.len();
         if n == 1 {
@@ -983,11 +997,18 @@ impl YawInterp {
             y: mix(p.y, q.y),
             x: mix(p.x, q.x),
         };
+        let dyaw = self.yaws[k + 1] - self.yaws[k];
         Ok(Interpolated {
             roll: mix(a.roll, b.roll),
             z: mix(a.z, b.z),
             left: side(a.left, b.left),
             right: side(a.right, b.right),
+            yaw_slopes: YawSlopes {
+                roll: (b.roll.0 - a.roll.0) / dyaw,
+                z: (b.z.0 - a.z.0) / dyaw,
+                left_angle: (b.left.angle.0 - a.left.angle.0) / dyaw,
+                right_angle: (b.right.angle.0 - a.right.angle.0) / dyaw,
+            },
         })
     }
 }
