@@ -985,7 +985,9 @@ impl Problem for System {
     }
 
     /// The forward difference of the default, skipped where the wagon's inputs do not change over it (straight or
-    /// constant curve without irregularities): there the difference is exactly zero, and a right-hand side is saved.
+    /// constant curve without irregularities): there the difference is exactly zero, and a right-hand side is saved;
+    /// where only the rails move under the wheelsets, of the contact forces alone
+    /// ([`System::time_derivative_rails`]).
     fn time_derivative(
         &mut self,
         t: f64,
@@ -996,6 +998,11 @@ impl Problem for System {
     ) -> Result<usize, IntegrationError> {
         if self.same_inputs(t, t + ft_step(h)) {
             ft.fill(0.0);
+            return Ok(0);
+        }
+        // only the rails move under the wheelsets (straight or constant curve with irregularities): their contact
+        // forces alone, about a third of an evaluation of F, and not counted as one
+        if System::time_derivative_rails(self, t, x, ft_step(h), ft)? {
             return Ok(0);
         }
         forward_difference(self, t, x, f0, h, ft)

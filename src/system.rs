@@ -224,6 +224,12 @@ struct Workspace {
     gd: DMatrix<f64>,
     df_dq: Sparse,
     df_dqd: Sparse,
+    /// the wheel/rail generalised forces of the last right-hand side that completed, at (`contact_t`,
+    /// `contact_x`); [`System::time_derivative_rails`] differences them
+    contact: [f64; N_DOF],
+    contact_t: f64,
+    contact_x: [f64; N_X],
+    contact_valid: bool,
 }
 
 /// Adds one element's part of the Jacobian from its local derivatives `ej`: `-M^-1 G_f' dF` in the qd rows (forces
@@ -548,6 +554,10 @@ impl System {
                 gd: DMatrix::zeros(N_ELEMENTS, N_DOF),
                 df_dq,
                 df_dqd,
+                contact: [0.0; N_DOF],
+                contact_t: f64::NAN,
+                contact_x: [0.0; N_X],
+                contact_valid: false,
             },
             observed: Observed::default(),
         };
@@ -704,6 +714,49 @@ impl System {
         self.wagon.set_fixed(on)
     }
 
+    /// The element kinematics e, e_dot and their Jacobian G at (q, qd) into the workspace.
+    fn element_kinematics(&mut self, q: &[f64; N_DOF], qd: &[f64; N_DOF], ti: &TrackInputs) {
+        self.wagon
+            .elements(q, qd, ti, &mut self.ws.e, &mut self.ws.e_dot);
+        self.wagon.elements_jac(q, ti, &mut self.ws.g);
+    }
+
+    /// `ft = dF/dt` by a forward difference over `d` when only the rails under the wheelsets move between `t` and
+    /// `t + d` (the track inputs at every body's station and the frame's speed are the same), and the last
+    /// right-hand side was evaluated at (t, x): then F changes only in the wheelsets' velocity rows, through their
+    /// contact forces, so those are evaluated again at `t + d` (the elements and G at x, which are not changed by the
+    /// time) and differenced against the last ones. Returns false, with `ft` untouched, where this does not apply
+    /// (the caller differences the whole F). The same difference as the whole F's, within round-off.
+    pub fn time_derivative_rails(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        d: f64,
+        ft: &mut [f64],
+    ) -> Result<bool, SystemError> {
+        let t1 = t + d;
+        if !(self.ws.contact_valid && self.ws.contact_t == t && self.ws.contact_x[..] == x[..])
+            || self.speed_at(t) != self.speed_at(t1)
+            || self.track_inputs(t).0 != self.track_inputs(t1).0
+        {
+            return Ok(false);
+        }
+        let q: &[f64; N_DOF] = x[..N_DOF].try_into().unwrap();
+        let qd: &[f64; N_DOF] = x[N_DOF..2 * N_DOF].try_into().unwrap();
+        let ti = self.track_inputs(t1);
+        self.element_kinematics(q, qd, &ti);
+        let mut contact = [0.0; N_DOF];
+        for ws in 0..4 {
+            self.wheelset_contact(t1, ws, &ti, q, qd, &mut contact, false, None)?;
+        }
+        let m = self.wagon.mass_diag();
+        ft.fill(0.0);
+        for i in 0..N_DOF {
+            ft[N_DOF + i] = (contact[i] - self.ws.contact[i]) / m[i] / d;
+        }
+        Ok(true)
+    }
+
     /// Each wheel's penetration along the contact normal (m) and its rate (m/s), the normal approach of wheel and
     /// rail on which the contact damping acts, at state `x` and time `t` (wheels in the order of the outputs:
     /// wheelset 1 left, right, wheelset 2 left, ...).
@@ -711,8 +764,7 @@ impl System {
         let q: &[f64; N_DOF] = x[..N_DOF].try_into().unwrap();
         let qd: &[f64; N_DOF] = x[N_DOF..2 * N_DOF].try_into().unwrap();
         let ti = self.track_inputs(t);
-        self.wagon
-            .elements(q, qd, &ti, &mut self.ws.e, &mut self.ws.e_dot);
+        self.element_kinematics(q, qd, &ti);
         let mut out = [[0.0; 2]; 8];
         for ws in 0..4 {
             for (k, w) in self
@@ -950,9 +1002,7 @@ impl System {
         let ti = self.track_inputs(t);
         let speed = self.speed_at(t);
         self.wagon.forces(q, qd, &ti, speed, &mut self.ws.f);
-        self.wagon
-            .elements(q, qd, &ti, &mut self.ws.e, &mut self.ws.e_dot);
-        self.wagon.elements_jac(q, &ti, &mut self.ws.g);
+        self.element_kinematics(q, qd, &ti);
         let mut gen = self.ws.f;
         if let Some(r) = &self.ramp {
             if speed > r.final_speed {
@@ -1057,9 +1107,14 @@ impl System {
         }
         self.ws.g.mul_t_add(-1.0, &fe, &mut gen);
         let mut contact = [0.0; N_DOF];
+        self.ws.contact_valid = false;
         for ws in 0..4 {
             self.wheelset_contact(t, ws, &ti, q, qd, &mut contact, observe, None)?;
         }
+        self.ws.contact = contact;
+        self.ws.contact_t = t;
+        self.ws.contact_x.copy_from_slice(x);
+        self.ws.contact_valid = true;
         let m = *self.wagon.mass_diag();
         for i in 0..N_DOF {
             xdot[i] = qd[i];
@@ -1134,9 +1189,7 @@ impl System {
             &mut self.ws.df_dq,
             &mut self.ws.df_dqd,
         );
-        self.wagon
-            .elements(&q, &qd, &ti, &mut self.ws.e, &mut self.ws.e_dot);
-        self.wagon.elements_jac(&q, &ti, &mut self.ws.g);
+        self.element_kinematics(&q, &qd, &ti);
         let m = *self.wagon.mass_diag();
         for i in 0..N_DOF {
             jac[(i, N_DOF + i)] = 1.0;

@@ -547,6 +547,45 @@ fn contact_damping_takes_the_penetration_rate_along_the_motion() {
     }
 }
 
+/// Where only the rails move under the wheelsets (the cross-level wave on straight track), the time derivative of F
+/// from the contact forces alone (`System::time_derivative_rails`) is the forward difference of the whole F, within
+/// 1e-6 of its largest entry (the round-off of a difference over 1e-6 s); it declines where it does not apply: after
+/// a right-hand side at another state, and where the track's inputs change (case 4.3's transition).
+#[test]
+fn time_derivative_of_the_rails_alone_is_the_whole_difference() {
+    use threepiece::system::N_X;
+    let (mut sys, mut x) = cross_level_system();
+    let opts = Options::default();
+    let t = 0.6;
+    threepiece::integrate::integrate(&mut sys, &mut x, 0.0, t, 1.0, &opts, |_, _, _| {}).unwrap();
+    let d = 1e-6;
+    let (mut f0, mut f1, mut ft) = (vec![0.0; N_X], vec![0.0; N_X], vec![0.0; N_X]);
+    sys.rhs(t, &x, &mut f1, false).unwrap();
+    sys.rhs(t + d, &x, &mut f1, false).unwrap();
+    sys.rhs(t, &x, &mut f0, false).unwrap();
+    assert!(sys.time_derivative_rails(t, &x, d, &mut ft).unwrap());
+    let full: Vec<f64> = (0..N_X).map(|i| (f1[i] - f0[i]) / d).collect();
+    let largest = full.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let worst = (0..N_X).fold(0.0f64, |a, i| a.max((ft[i] - full[i]).abs()));
+    eprintln!("largest entry {largest:.3e}, largest difference {worst:.3e}");
+    assert!(largest > 1.0, "the rails do not move: {largest:e}");
+    assert!(worst < 1e-6 * largest, "{worst:e} of {largest:e}");
+    // after a right-hand side elsewhere it declines, and leaves ft as it was
+    let mut y = x.clone();
+    y[0] += 1e-3;
+    sys.rhs(t, &y, &mut f1, false).unwrap();
+    let before = ft.clone();
+    assert!(!sys.time_derivative_rails(t, &x, d, &mut ft).unwrap());
+    assert_eq!(ft, before);
+    // in a transition the track's inputs change with time
+    let sc = Scenario::load("4.3").unwrap();
+    let cfg = simulate::system_config(&sc, sc.adapter_pairs[0], &table());
+    let (mut sys, x) = threepiece::system::System::new(cfg).unwrap();
+    let t = 70.0 / sc.speed;
+    sys.rhs(t, &x, &mut f0, false).unwrap();
+    assert!(!sys.time_derivative_rails(t, &x, d, &mut ft).unwrap());
+}
+
 /// Every nonzero of the Jacobian lies in `System::jacobian_pattern` (which `ReducedLu` reads instead of the whole
 /// matrix): the velocity rows' q, qd and friction-state columns, and the friction states' rows; at the loaded
 /// wagon's equilibrium and in the curve of case 4.3, and on the empty wagon hunting at 32 m/s (flange contact,
@@ -827,7 +866,8 @@ fn wheel_normal_force_acts_along_the_normal_at_the_contact_point() {
 }
 
 /// A scenario whose contact table has a yaw dimension: at zero yaw the lookups are the table without yaw, so a wagon
-/// on perfect track (no yaw) runs exactly as without it; a yaw beyond the table is refused by name.
+/// on perfect track (no yaw) runs exactly as without it; between yaw levels the values are linear in the yaw, with
+/// the interval's slopes; a yaw beyond the table is refused by name.
 #[test]
 fn a_yaw_table_is_the_plain_table_at_zero_yaw() {
     let plain = scenario("case = \"plain\"\nspeed_m_s = 20.0\ndistance_m = 10.0\n");
@@ -851,14 +891,31 @@ fn a_yaw_table_is_the_plain_table_at_zero_yaw() {
         c.table_at(3e-3, 0.0).unwrap(),
         ta.interpolate(3e-3).unwrap(),
     );
-    assert_eq!(p, q);
-    // between two yaw levels: linear in yaw
+    // the same values; the yaw table also has slopes in the yaw
+    assert_eq!(
+        threepiece::contact::table::Interpolated {
+            yaw_slopes: Default::default(),
+            ..p
+        },
+        q
+    );
+    // between two yaw levels: linear in yaw, with the slope of that interval
     let (a, b, m) = (
         c.table_at(3e-3, 0.0).unwrap(),
         c.table_at(3e-3, 2e-3).unwrap(),
         c.table_at(3e-3, 1e-3).unwrap(),
     );
     assert!((m.left.x.0 - 0.5 * (a.left.x.0 + b.left.x.0)).abs() < 1e-15);
+    let s = m.yaw_slopes;
+    for (slope, (va, vb)) in [
+        (s.z, (a.z.0, b.z.0)),
+        (s.roll, (a.roll.0, b.roll.0)),
+        (s.left_angle, (a.left.angle.0, b.left.angle.0)),
+        (s.right_angle, (a.right.angle.0, b.right.angle.0)),
+    ] {
+        assert!((slope - (vb - va) / 2e-3).abs() <= 1e-9 * slope.abs().max(1e-6));
+    }
+    assert!(s.left_angle != 0.0, "a yaw changes the contact angle");
     assert!(
         b.left.x.0 > 0.0,
         "the contact leads at positive yaw on the left wheel shifted left"
