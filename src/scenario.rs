@@ -19,10 +19,10 @@
 //! type = "transition"; length_m = 60.0; radius_m = 500.0; direction = "left"; superelevation_mm = 100.0
 //! [irregularity]
 //! type = "sinusoidal"           # none | sinusoidal | fra | measured
-//! component = "crosslevel"      # alignment | crosslevel | vertical | gauge
+//! component = "crosslevel"      # alignment | crosslevel | vertical (gauge is refused: the contact does not take it)
 //! amplitude_mm = 10.0; wavelength_m = 15.0; start_m = 20.0; cycles = 6
-//! # fra: class = 4; seed = 1; start_m = 0.0; end_m = 1000.0
-//! # measured: file = "irregularities.csv"
+//! # fra: class = 4; seed = 1; start_m = 0.0; end_m = 1000.0   (its gauge component is synthesised, not used)
+//! # measured: file = "irregularities.csv"   (a gauge column is read and warned about, not used)
 //! [integrator]
 //! rtol = 1e-3
 //! [contact]                     # the contact table (default: S1002 on the benchmark UIC60 1:40, 1435 mm)
@@ -1087,7 +1087,18 @@ impl Check<'_> {
                     RawComponent::Alignment => Component::Alignment,
                     RawComponent::Crosslevel => Component::CrossLevel,
                     RawComponent::Vertical => Component::Vertical,
-                    RawComponent::Gauge => Component::Gauge,
+                    // the contact table is read at the wheelset's shift against the track centreline (the
+                    // alignment): a gauge variation would not act, so it is refused rather than ignored
+                    RawComponent::Gauge => {
+                        return Err(ScenarioError::Field {
+                            file: self.file.to_path_buf(),
+                            field: f("component"),
+                            message: "`gauge`: the gauge's variation does not enter the wheel/rail contact (the \
+                                      contact table is read at the wheelset's shift against the track centreline); \
+                                      expected alignment, crosslevel or vertical"
+                                .into(),
+                        })
+                    }
                 };
                 out.sinusoids.push(Sinusoid {
                     component,
@@ -1168,12 +1179,21 @@ impl Check<'_> {
                     field: f("file"),
                     expected: "the path of a measured irregularity file (CSV)".into(),
                 })?;
-                out.measured = Some(Measured::read(&base.join(name)).map_err(|error| {
+                let m = Measured::read(&base.join(&name)).map_err(|error| {
                     ScenarioError::Irregularity {
                         file: self.file.to_path_buf(),
                         error,
                     }
-                })?);
+                })?;
+                if m.values.iter().any(|v| v[3] != 0.0) {
+                    log::warn!(
+                        "{}: the gauge column of {} is not used: the gauge's variation does not enter the \
+                         wheel/rail contact (the contact table is read at the track centreline's alignment)",
+                        self.file.display(),
+                        base.join(name).display()
+                    );
+                }
+                out.measured = Some(m);
             }
         }
         Ok(out)

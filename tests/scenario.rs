@@ -198,6 +198,7 @@ fn bad_scenarios_get_typed_errors_naming_file_and_field() {
         // files the scenario names
         (edit("vehicle = \"empty\"", "vehicle = \"no/such/wagon.toml\""), "Field", vec!["`vehicle`", "no/such/wagon.toml", "does not exist", "loaded"]),
         (edit("vehicle = \"empty\"", "vehicle = \"straight\""), "Field", vec!["`vehicle`", "straight", "built-in vehicle", "empty-1067"]),
+        (edit("component = \"alignment\"", "component = \"gauge\""), "Field", vec!["irregularity.component", "gauge", "does not enter the wheel/rail contact"]),
         (edit("wheel_rail = 0.3", "wheel_rail = 0.3\nfile = \"no_such_friction.toml\""), "Param", vec!["no_such_friction.toml"]),
         // malformed TOML
         (edit("[contact]", "[contact"), "Syntax", vec!["not valid TOML", "line"]),
