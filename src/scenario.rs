@@ -686,7 +686,7 @@ impl Check<'_> {
                 file: self.file.to_path_buf(),
                 field: "vehicle".into(),
                 message: format!(
-                    "`{vehicle}` is neither a built-in vehicle ({}) nor a parameter file ({} does not exist)",
+                    "`{vehicle}` is neither a built-in vehicle ({}) nor a parameter file ({} is not a file)",
                     known.join(", "),
                     base.join(&vehicle).display()
                 ),

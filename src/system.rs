@@ -578,6 +578,8 @@ impl System {
         wheel_loads: &[f64; 8],
     ) -> Result<Vec<f64>, SystemError> {
         let sys = self;
+        // the model's constants change: the last right-hand side's contact forces no longer hold
+        sys.ws.contact_valid = false;
         let t0 = sys
             .contact_table_at(0.0)
             .map_err(|error| SystemError::Contact {
@@ -651,6 +653,7 @@ impl System {
     /// see [`Wagon::set_param_tangent`].
     pub fn set_param_tangent(&mut self, dp: Option<&[f64; N_PARAMS]>) {
         self.wagon.set_param_tangent(dp);
+        self.ws.contact_valid = false;
     }
 
     fn contact_table_at(&self, y: f64) -> Result<(f64, f64), TableError> {
@@ -711,6 +714,7 @@ impl System {
     /// Selects the fixed-model build of the right-hand side's generated terms (when the vehicle's parameters are its
     /// values; returns whether it is used) or the parametric code ([`Wagon::set_fixed`]).
     pub fn set_fixed_model(&mut self, on: bool) -> bool {
+        self.ws.contact_valid = false;
         self.wagon.set_fixed(on)
     }
 
@@ -726,7 +730,9 @@ impl System {
     /// right-hand side was evaluated at (t, x): then F changes only in the wheelsets' velocity rows, through their
     /// contact forces, so those are evaluated again at `t + d` (the elements and G at x, which are not changed by the
     /// time) and differenced against the last ones. Returns false, with `ft` untouched, where this does not apply
-    /// (the caller differences the whole F). The same difference as the whole F's, within round-off.
+    /// (the caller differences the whole F). The same difference as the whole F's, within round-off. For the
+    /// integrator, right after its right-hand side at (t, x): a change of `cfg` in between is not seen (the model's
+    /// setters, `place_at`, `set_param_tangent` and `set_fixed_model`, drop the last contact forces).
     pub fn time_derivative_rails(
         &mut self,
         t: f64,
@@ -787,30 +793,31 @@ impl System {
         {
             return false;
         }
-        // the rails' offsets and slopes (the contact damping takes their velocities)
+        // the rails' offsets, slopes and second derivatives (the contact damping takes their velocities, a yaw
+        // table their direction and its turn)
         self.model.wheelset_body.iter().all(|&b| {
-            self.cfg
-                .irregularities
-                .rails_and_slopes(self.station(b, t0))
-                == self
-                    .cfg
-                    .irregularities
-                    .rails_and_slopes(self.station(b, t1))
+            self.cfg.irregularities.rails_jet(self.station(b, t0))
+                == self.cfg.irregularities.rails_jet(self.station(b, t1))
         })
     }
 
     /// The contact table of wheelset `ws` at its shift against the rails (`rails` under it at `t`) and its yaw.
+    /// The table is read at the shift against the rails' centreline and, with a yaw dimension, at the yaw against
+    /// the rails' direction (`rails` = the rails' offsets and slopes under the wheelset).
     fn wheelset_table(
         &self,
         ws: usize,
         t: f64,
-        rails: &crate::track::irregularity::RailOffsets,
+        rails: &[crate::track::irregularity::RailOffsets; 3],
         q: &[f64],
     ) -> Result<crate::contact::table::Interpolated, SystemError> {
         let b = self.model.wheelset_body[ws];
         self.model
             .contact
-            .table_at(q[6 * b + 1] - rails.alignment(), q[6 * b + 5])
+            .table_at(
+                q[6 * b + 1] - rails[0].alignment(),
+                q[6 * b + 5] - rails[1].alignment(),
+            )
             .map_err(|error| SystemError::Contact {
                 error,
                 wheelset: ws + 1,
@@ -833,7 +840,8 @@ impl System {
         let b = self.model.wheelset_body[ws];
         let qd_ws = &qd[6 * b..6 * b + 6];
         let s_ws = self.station(b, t);
-        let (rails, slopes) = self.cfg.irregularities.rails_and_slopes(s_ws);
+        let jet = self.cfg.irregularities.rails_jet(s_ws);
+        let [rails, slopes, turns] = jet;
         let speed = self.speed_at(t);
         let y_rel = q[6 * b + 1] - rails.alignment();
         // the shift's rate against the rails, which move under the wheelset at the speed times their slope
@@ -842,7 +850,7 @@ impl System {
         // other coordinates)
         let tab = match table {
             Some(t) => *t,
-            None => self.wheelset_table(ws, t, &rails, q)?,
+            None => self.wheelset_table(ws, t, &jet, q)?,
         };
         let (b0, r0) = (self.model.b0, self.model.r0);
         let (eqz, eqr) = self.model.eq_ref[ws];
@@ -853,7 +861,9 @@ impl System {
         // their rates: the wheelset's own velocities less the rigid contact's (the table's slopes in the shift, the
         // rails' motion)
         let ys = tab.yaw_slopes;
-        let yaw_rate = qd_ws[5];
+        // the yaw's rate against the rails' direction, which turns under the wheelset at the speed times the
+        // alignment's second derivative (the yaw table is read at the yaw against the rails)
+        let yaw_rate = qd_ws[5] - speed * turns.alignment();
         let dz_rate = qd_ws[2] - tab.z.1 * y_rel_rate - ys.z * yaw_rate - speed * slopes.vertical();
         let droll_rate = qd_ws[3]
             - tab.roll.1 * y_rel_rate
@@ -1347,7 +1357,7 @@ impl System {
         for ws in 0..4 {
             let b = self.model.wheelset_body[ws];
             // the table at the state: the differences in any coordinate but the shift and the yaw look up the same
-            let rails = self.cfg.irregularities.rails(self.station(b, t));
+            let rails = self.cfg.irregularities.rails_jet(self.station(b, t));
             let tab0 = self.wheelset_table(ws, t, &rails, &q)?;
             let at_state = self.wheelset_wheels(t, ws, &ti, &q, &qd, Some(&tab0))?;
             for col in (6 * b..6 * b + 6).chain(N_DOF + 6 * b..N_DOF + 6 * b + 6) {

@@ -196,7 +196,7 @@ fn bad_scenarios_get_typed_errors_naming_file_and_field() {
         (edit("type = \"curve\"", "type = \"straight\""), "NotForKind", vec!["track[0].radius_m", "straight"]),
         (edit("type = \"sinusoidal\"", "type = \"none\""), "NotForKind", vec!["irregularity.component", "none"]),
         // files the scenario names
-        (edit("vehicle = \"empty\"", "vehicle = \"no/such/wagon.toml\""), "Field", vec!["`vehicle`", "no/such/wagon.toml", "does not exist", "loaded"]),
+        (edit("vehicle = \"empty\"", "vehicle = \"no/such/wagon.toml\""), "Field", vec!["`vehicle`", "no/such/wagon.toml", "is not a file", "loaded"]),
         (edit("vehicle = \"empty\"", "vehicle = \"straight\""), "Field", vec!["`vehicle`", "straight", "built-in vehicle", "empty-1067"]),
         (edit("component = \"alignment\"", "component = \"gauge\""), "Field", vec!["irregularity.component", "gauge", "does not enter the wheel/rail contact"]),
         (edit("wheel_rail = 0.3", "wheel_rail = 0.3\nfile = \"no_such_friction.toml\""), "Param", vec!["no_such_friction.toml"]),

@@ -311,10 +311,22 @@ fn cross_level_system() -> (threepiece::system::System, Vec<f64>) {
 fn cross_level_system_with(
     table: threepiece::contact::table::ContactTable,
 ) -> (threepiece::system::System, Vec<f64>) {
+    loaded_system_on(
+        "[irregularity]\ntype = \"sinusoidal\"\ncomponent = \"crosslevel\"\namplitude_mm = 12.0\nwavelength_m = 8.0\nstart_m = 10.0\ncycles = 4\n",
+        table,
+    )
+}
+
+/// The loaded wagon at 20 m/s on straight track with the irregularity of the scenario text `irregularity` (its
+/// `[irregularity]` table), with the contact table `table`: the system and its equilibrium.
+fn loaded_system_on(
+    irregularity: &str,
+    table: threepiece::contact::table::ContactTable,
+) -> (threepiece::system::System, Vec<f64>) {
     use threepiece::contact::creep::CreepLaw;
     use threepiece::system::{System, SystemConfig};
-    let text = "case = \"jac\"\nspeed_m_s = 20.0\ndistance_m = 30.0\n[irregularity]\ntype = \"sinusoidal\"\ncomponent = \"crosslevel\"\namplitude_mm = 12.0\nwavelength_m = 8.0\nstart_m = 10.0\ncycles = 4\n";
-    let sc = scenario(text);
+    let text = format!("case = \"jac\"\nspeed_m_s = 20.0\ndistance_m = 30.0\n{irregularity}");
+    let sc = scenario(&text);
     let cfg = SystemConfig {
         params: sc.params.clone(),
         friction: sc.friction,
@@ -490,59 +502,66 @@ fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
 /// The contact damping acts on the normal approach of wheel and rail: each wheel's penetration rate is the time
 /// derivative of its penetration along the motion (central differences of the penetration at t -+ eps, q -+ eps qd),
 /// which moves with the rails under the wheelset (the speed times their slopes) and with the rigid contact's height
-/// and roll along the shift (the table's slopes), and with a yaw table along the yaw. Checked 0.6 s into the
-/// cross-level wave (the rails move under the wheels) with the state's velocities and with an added lateral, vertical,
-/// roll and yaw motion of every wheelset, within 1e-6 of the largest rate, with the plain table and with a table in
-/// shift and yaw. A wheel's own vertical velocity, which the damping took before, misses both terms by up to some
-/// 0.1 m/s there.
+/// and roll along the shift (the table's slopes), and with a yaw table along the yaw against the rails' turning
+/// direction. Checked 0.6 s into the cross-level wave and 1 s into FRA class 5 track (alignment, vertical and
+/// cross-level: the rails move under the wheels in every direction) with the state's velocities and with an added
+/// lateral, vertical, roll and yaw motion of every wheelset, within 1e-6 of the largest rate, with the plain table and
+/// with a table in shift and yaw. A wheel's own vertical velocity, which the damping took before, misses the rate by
+/// over 100 times the tolerance in every case (up to some 0.1 m/s in the wave).
 #[test]
 fn contact_damping_takes_the_penetration_rate_along_the_motion() {
     use threepiece::layout::N_DOF;
-    for (table_name, tab) in [("plain table", table()), ("yaw table", yaw_table())] {
-        let (mut sys, mut x) = cross_level_system_with(tab);
-        let opts = Options::default();
-        let t = 0.6;
-        threepiece::integrate::integrate(&mut sys, &mut x, 0.0, t, 1.0, &opts, |_, _, _| {})
-            .unwrap();
-        let mut moved = x.clone();
-        for (k, &b) in threepiece::layout::WHEELSETS.iter().enumerate() {
-            moved[N_DOF + 6 * b + 1] += 0.05 * (k as f64 + 1.0);
-            moved[N_DOF + 6 * b + 2] -= 0.01 * (k as f64 + 1.0);
-            moved[N_DOF + 6 * b + 3] += 0.003;
-            moved[N_DOF + 6 * b + 5] += 0.02;
-        }
-        let sys_b0 = 0.75; // params/loaded.toml: wheelset.contact_semi_spacing
-        for (name, state) in [("state", &x), ("moved", &moved)] {
-            let name = format!("{table_name}, {name}");
-            let at = |sys: &mut threepiece::system::System, dt: f64| {
-                let mut xs = state.clone();
-                for i in 0..N_DOF {
-                    xs[i] += dt * state[N_DOF + i];
+    let fra = "[irregularity]\ntype = \"fra\"\nclass = 5\nseed = 1\nstart_m = 0.0\nend_m = 200.0\n";
+    let wave = "[irregularity]\ntype = \"sinusoidal\"\ncomponent = \"crosslevel\"\namplitude_mm = 12.0\nwavelength_m = 8.0\nstart_m = 10.0\ncycles = 4\n";
+    let b0 = 0.75; // params/loaded.toml: wheelset.contact_semi_spacing
+    for (track_name, irr, t) in [("cross-level wave", wave, 0.6), ("FRA class 5", fra, 1.0)] {
+        for (table_name, tab) in [("plain table", table()), ("yaw table", yaw_table())] {
+            let (mut sys, mut x) = loaded_system_on(irr, tab);
+            let opts = Options::default();
+            threepiece::integrate::integrate(&mut sys, &mut x, 0.0, t, 1.0, &opts, |_, _, _| {})
+                .unwrap();
+            let mut moved = x.clone();
+            for (k, &b) in threepiece::layout::WHEELSETS.iter().enumerate() {
+                moved[N_DOF + 6 * b + 1] += 0.05 * (k as f64 + 1.0);
+                moved[N_DOF + 6 * b + 2] -= 0.01 * (k as f64 + 1.0);
+                moved[N_DOF + 6 * b + 3] += 0.003;
+                moved[N_DOF + 6 * b + 5] += 0.02;
+            }
+            for (state_name, state) in [("state", &x), ("moved", &moved)] {
+                let name = format!("{track_name}, {table_name}, {state_name}");
+                let at = |sys: &mut threepiece::system::System, dt: f64| {
+                    let mut xs = state.clone();
+                    for i in 0..N_DOF {
+                        xs[i] += dt * state[N_DOF + i];
+                    }
+                    sys.wheel_penetrations(t + dt, &xs).unwrap()
+                };
+                let eps = 1e-6;
+                let (p0, pp, pm) = (at(&mut sys, 0.0), at(&mut sys, eps), at(&mut sys, -eps));
+                let largest = p0.iter().map(|w| w[1].abs()).fold(0.0, f64::max);
+                let (mut worst, mut own) = (0.0f64, 0.0f64);
+                for w in 0..8 {
+                    let fd = (pp[w][0] - pm[w][0]) / (2.0 * eps);
+                    worst = worst.max((p0[w][1] - fd).abs());
+                    // the wheel's own vertical velocity along the normal, which is not the approach
+                    let b = threepiece::layout::WHEELSETS[w / 2];
+                    let sgn = if w % 2 == 0 { 1.0 } else { -1.0 };
+                    own = own.max(
+                        ((state[N_DOF + 6 * b + 2] + sgn * b0 * state[N_DOF + 6 * b + 3]) + fd)
+                            .abs(),
+                    );
                 }
-                sys.wheel_penetrations(t + dt, &xs).unwrap()
-            };
-            let eps = 1e-6;
-            let (p0, pp, pm) = (at(&mut sys, 0.0), at(&mut sys, eps), at(&mut sys, -eps));
-            let largest = p0.iter().map(|w| w[1].abs()).fold(0.0, f64::max);
-            let mut worst = 0.0f64;
-            let mut own = 0.0f64;
-            for w in 0..8 {
-                let fd = (pp[w][0] - pm[w][0]) / (2.0 * eps);
-                worst = worst.max((p0[w][1] - fd).abs());
-                // the wheel's own vertical velocity along the normal, which is not the approach
-                let b = threepiece::layout::WHEELSETS[w / 2];
-                let sgn = if w % 2 == 0 { 1.0 } else { -1.0 };
-                let b0 = sys_b0;
-                own = own.max(
-                    ((state[N_DOF + 6 * b + 2] + sgn * b0 * state[N_DOF + 6 * b + 3]) + fd).abs(),
+                eprintln!(
+                    "{name}: largest penetration rate {largest:.3e} m/s, largest difference {worst:.3e}, the \
+                     wheel's own vertical velocity misses it by up to {own:.3e} m/s"
+                );
+                assert!(largest > 1e-4, "{name}: the rates are all near zero");
+                assert!(worst < 1e-6 * largest, "{name}: {worst:e} of {largest:e}");
+                assert!(
+                    own > 100.0 * 1e-6 * largest,
+                    "{name}: the wheel's own velocity is the rate here ({own:e})"
                 );
             }
-            eprintln!(
-            "{name}: largest penetration rate {largest:.3e} m/s, largest difference {worst:.3e}, the wheel's own \
-             vertical velocity misses it by up to {own:.3e} m/s"
-        );
-            assert!(largest > 1e-4, "{name}: the rates are all near zero");
-            assert!(worst < 1e-6 * largest, "{name}: {worst:e} of {largest:e}");
         }
     }
 }

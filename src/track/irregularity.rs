@@ -105,14 +105,16 @@ impl Harmonics {
             .sum()
     }
 
-    /// d/ds of [`Harmonics::at`].
-    pub fn slope(&self, s: f64) -> f64 {
-        self.omega
-            .iter()
-            .zip(&self.amplitude)
-            .zip(&self.phase)
-            .map(|((w, a), p)| -a * w * (w * s + p).sin())
-            .sum()
+    /// [`Harmonics::at`] and its first and second derivatives in s.
+    pub fn jet(&self, s: f64) -> [f64; 3] {
+        let mut j = [0.0; 3];
+        for ((w, a), p) in self.omega.iter().zip(&self.amplitude).zip(&self.phase) {
+            let (sn, cs) = (w * s + p).sin_cos();
+            j[0] += a * cs;
+            j[1] -= a * w * sn;
+            j[2] -= a * w * w * cs;
+        }
+        j
     }
 }
 
@@ -181,14 +183,20 @@ impl Sinusoid {
         self.amplitude * (2.0 * std::f64::consts::PI * x / self.wavelength).sin()
     }
 
-    /// d/ds of [`Sinusoid::at`] (zero outside the stretch; the slope jumps at its ends).
-    pub fn slope(&self, s: f64) -> f64 {
+    /// [`Sinusoid::at`] and its first and second derivatives in s (zero outside the stretch: the slope jumps at
+    /// its ends, where the rail has a kink).
+    pub fn jet(&self, s: f64) -> [f64; 3] {
         let x = s - self.start;
         if x < 0.0 || x > self.cycles * self.wavelength {
-            return 0.0;
+            return [0.0; 3];
         }
         let k = 2.0 * std::f64::consts::PI / self.wavelength;
-        self.amplitude * k * (k * x).cos()
+        let (sn, cs) = (k * x).sin_cos();
+        [
+            self.amplitude * sn,
+            self.amplitude * k * cs,
+            -self.amplitude * k * k * sn,
+        ]
     }
 }
 
@@ -207,7 +215,10 @@ pub enum IrregularityError {
     },
 }
 
-/// Measured irregularities: columns `s_m, alignment_mm, crosslevel_mm, vertical_mm, gauge_mm`, linear in between.
+/// Measured irregularities: columns `s_m, alignment_mm, crosslevel_mm, vertical_mm, gauge_mm`; in between a cubic
+/// Hermite curve through the rows with the slopes of the neighbouring rows (Catmull-Rom for uneven spacing; one-sided
+/// at the first and last row), so the rails have no kink at a row: a kink would be a jump of the rails' velocity
+/// under a wheel, which the contact damping turns into a force jump. Linear data are reproduced exactly.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Measured {
     pub s: Vec<f64>,
@@ -269,30 +280,59 @@ impl Measured {
 
     /// Values at s; zero outside the measured stretch.
     pub fn at(&self, s: f64) -> [f64; 4] {
-        if s < self.s[0] || s > self.s[self.s.len() - 1] {
-            return [0.0; 4];
-        }
-        let i = self
-            .s
-            .partition_point(|&x| x <= s)
-            .clamp(1, self.s.len() - 1);
-        let t = (s - self.s[i - 1]) / (self.s[i] - self.s[i - 1]);
-        std::array::from_fn(|k| {
-            self.values[i - 1][k] + t * (self.values[i][k] - self.values[i - 1][k])
-        })
+        self.jet(s)[0]
     }
 
-    /// d/ds of [`Measured::at`]: the slope of the row interval that holds s (zero outside the measured stretch).
-    pub fn slope(&self, s: f64) -> [f64; 4] {
-        if s < self.s[0] || s > self.s[self.s.len() - 1] {
-            return [0.0; 4];
+    /// The slope of row `i`'s component `k`: central over its neighbours, one-sided at the ends.
+    fn row_slope(&self, i: usize, k: usize) -> f64 {
+        let n = self.s.len();
+        let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+        (self.values[b][k] - self.values[a][k]) / (self.s[b] - self.s[a])
+    }
+
+    /// Values, slopes and second derivatives at s (zero outside the measured stretch).
+    pub fn jet(&self, s: f64) -> [[f64; 4]; 3] {
+        let n = self.s.len();
+        if s < self.s[0] || s > self.s[n - 1] {
+            return [[0.0; 4]; 3];
         }
-        let i = self
-            .s
-            .partition_point(|&x| x <= s)
-            .clamp(1, self.s.len() - 1);
-        let ds = self.s[i] - self.s[i - 1];
-        std::array::from_fn(|k| (self.values[i][k] - self.values[i - 1][k]) / ds)
+        let i = self.s.partition_point(|&x| x <= s).clamp(1, n - 1);
+        let h = self.s[i] - self.s[i - 1];
+        let t = (s - self.s[i - 1]) / h;
+        let (t2, t3) = (t * t, t * t * t);
+        // the cubic Hermite basis, its first and second derivatives in t
+        let b = [
+            2.0 * t3 - 3.0 * t2 + 1.0,
+            t3 - 2.0 * t2 + t,
+            -2.0 * t3 + 3.0 * t2,
+            t3 - t2,
+        ];
+        let db = [
+            6.0 * t2 - 6.0 * t,
+            3.0 * t2 - 4.0 * t + 1.0,
+            -6.0 * t2 + 6.0 * t,
+            3.0 * t2 - 2.0 * t,
+        ];
+        let ddb = [
+            12.0 * t - 6.0,
+            6.0 * t - 4.0,
+            -12.0 * t + 6.0,
+            6.0 * t - 2.0,
+        ];
+        let mut j = [[0.0; 4]; 3];
+        for k in 0..4 {
+            let c = [
+                self.values[i - 1][k],
+                h * self.row_slope(i - 1, k),
+                self.values[i][k],
+                h * self.row_slope(i, k),
+            ];
+            let dot = |w: &[f64; 4]| w.iter().zip(&c).map(|(a, b)| a * b).sum::<f64>();
+            j[0][k] = dot(&b);
+            j[1][k] = dot(&db) / h;
+            j[2][k] = dot(&ddb) / (h * h);
+        }
+        j
     }
 }
 
@@ -308,19 +348,19 @@ pub struct Sampled {
 }
 
 impl Sampled {
-    /// The components at s and their slopes d/ds (the Catmull-Rom cubic's derivative, continuous).
-    fn at(&self, s: f64) -> ([f64; 4], [f64; 4]) {
+    /// The components at s, their slopes d/ds (the Catmull-Rom cubic's derivative, continuous) and second
+    /// derivatives.
+    fn at(&self, s: f64) -> [[f64; 4]; 3] {
         let u = (s - self.s0) / self.ds;
         let n = self.values.len();
         if u < 0.0 || n < 4 || u > (n - 1) as f64 {
-            return ([0.0; 4], [0.0; 4]);
+            return [[0.0; 4]; 3];
         }
         let i = (u.floor() as usize).min(n - 2);
         let t = u - i as f64;
         let p = |k: isize| self.values[(i as isize + k).clamp(0, n as isize - 1) as usize];
         let (p0, p1, p2, p3) = (p(-1), p(0), p(1), p(2));
-        let mut v = [0.0; 4];
-        let mut dv = [0.0; 4];
+        let mut j = [[0.0; 4]; 3];
         for c in 0..4 {
             let (a, b, cc, d) = (p0[c], p1[c], p2[c], p3[c]);
             let (c1, c2, c3) = (
@@ -328,10 +368,11 @@ impl Sampled {
                 2.0 * a - 5.0 * b + 4.0 * cc - d,
                 3.0 * (b - cc) + d - a,
             );
-            v[c] = 0.5 * (2.0 * b + c1 * t + c2 * t * t + c3 * t * t * t);
-            dv[c] = 0.5 * (c1 + 2.0 * c2 * t + 3.0 * c3 * t * t) / self.ds;
+            j[0][c] = 0.5 * (2.0 * b + c1 * t + c2 * t * t + c3 * t * t * t);
+            j[1][c] = 0.5 * (c1 + 2.0 * c2 * t + 3.0 * c3 * t * t) / self.ds;
+            j[2][c] = 0.5 * (2.0 * c2 + 6.0 * c3 * t) / (self.ds * self.ds);
         }
-        (v, dv)
+        j
     }
 }
 
@@ -451,10 +492,10 @@ impl Irregularities {
         values
     }
 
-    /// The random components by their harmonics, with a 10 m fade in and out, and their slopes d/ds.
-    fn random_components(&self, s: f64) -> ([f64; 4], [f64; 4]) {
-        let mut v = [0.0; 4];
-        let mut dv = [0.0; 4];
+    /// The random components by their harmonics, with a 10 m fade in and out, with their first and second
+    /// derivatives in s (the fade is linear: its slope jumps at its ends).
+    fn random_components(&self, s: f64) -> [[f64; 4]; 3] {
+        let mut j = [[0.0; 4]; 3];
         if s >= self.random_start && s <= self.random_end {
             // fade in and out over 10 m so that the track starts and ends smooth
             let (up, down) = ((s - self.random_start) / 10.0, (self.random_end - s) / 10.0);
@@ -469,55 +510,57 @@ impl Irregularities {
             for (c, h) in &self.random {
                 let x = s - self.random_start;
                 let i = component_index(*c);
-                let a = h.at(x);
-                v[i] += ramp * a;
-                dv[i] += ramp * h.slope(x) + ramp_slope * a;
+                let [a, da, dda] = h.jet(x);
+                j[0][i] += ramp * a;
+                j[1][i] += ramp * da + ramp_slope * a;
+                j[2][i] += ramp * dda + 2.0 * ramp_slope * da;
             }
         }
-        (v, dv)
+        j
     }
 
     /// Components (alignment, cross-level, vertical, gauge) at s (m).
     pub fn components(&self, s: f64) -> [f64; 4] {
-        self.components_and_slopes(s).0
+        self.components_jet(s)[0]
     }
 
-    /// Components (alignment, cross-level, vertical, gauge) at s (m), and their slopes d/ds (-).
-    pub fn components_and_slopes(&self, s: f64) -> ([f64; 4], [f64; 4]) {
-        let (mut v, mut dv) = match &self.sampled {
+    /// Components (alignment, cross-level, vertical, gauge) at s (m), their slopes d/ds (-) and their second
+    /// derivatives (1/m).
+    pub fn components_jet(&self, s: f64) -> [[f64; 4]; 3] {
+        let mut j = match &self.sampled {
             Some(g) => g.at(s),
             None => self.random_components(s),
         };
         for si in &self.sinusoids {
-            v[component_index(si.component)] += si.at(s);
-            dv[component_index(si.component)] += si.slope(s);
-        }
-        if let Some(m) = &self.measured {
-            let (x, dx) = (m.at(s), m.slope(s));
-            for k in 0..4 {
-                v[k] += x[k];
-                dv[k] += dx[k];
+            for (d, v) in si.jet(s).iter().enumerate() {
+                j[d][component_index(si.component)] += v;
             }
         }
-        (v, dv)
+        if let Some(m) = &self.measured {
+            let x = m.jet(s);
+            for d in 0..3 {
+                for k in 0..4 {
+                    j[d][k] += x[d][k];
+                }
+            }
+        }
+        j
     }
 
     /// Rail offsets at s (m).
     pub fn rails(&self, s: f64) -> RailOffsets {
-        self.rails_and_slopes(s).0
+        self.rails_jet(s)[0]
     }
 
-    /// Rail offsets at s (m) and their slopes d/ds (-): a wheel running at speed V sees its rail move at V times
-    /// the slope.
-    pub fn rails_and_slopes(&self, s: f64) -> (RailOffsets, RailOffsets) {
-        let (v, dv) = self.components_and_slopes(s);
-        let rails = |[a, c, z, g]: [f64; 4]| RailOffsets {
+    /// Rail offsets at s (m), their slopes d/ds (-) and their second derivatives (1/m): a wheel running at speed V
+    /// sees its rail move at V times the slope, and the rail's direction turn at V times the second derivative.
+    pub fn rails_jet(&self, s: f64) -> [RailOffsets; 3] {
+        self.components_jet(s).map(|[a, c, z, g]| RailOffsets {
             left_y: a + 0.5 * g,
             left_z: z + 0.5 * c,
             right_y: a - 0.5 * g,
             right_z: z - 0.5 * c,
-        };
-        (rails(v), rails(dv))
+        })
     }
 }
 
@@ -667,7 +710,7 @@ mod tests {
         let fast = irr.sample_random(0.05, 5000);
         let mut worst = 0.0f64;
         for (j, v) in fast.iter().enumerate().step_by(7) {
-            let exact = irr.random_components(10.0 + j as f64 * 0.05).0;
+            let exact = irr.random_components(10.0 + j as f64 * 0.05)[0];
             for c in 0..4 {
                 worst = worst.max((v[c] - exact[c]).abs());
             }
@@ -675,9 +718,10 @@ mod tests {
         assert!(worst < 1e-12, "worst difference {worst:e} m");
     }
 
-    /// The slopes that the contact's rail velocities take (V d/ds) are the derivatives of the offsets: against
-    /// central differences of the offsets over 1e-5 m, for each source (FRA samples, the harmonics themselves with
-    /// their fade, a sinusoid, a measured file), away from the points where a slope jumps.
+    /// The slopes that the contact's rail velocities take (V d/ds) and the second derivatives (the rails' turn) are
+    /// the derivatives of the offsets and of the slopes: against central differences over 1e-5 m, for each source
+    /// (FRA samples, the harmonics themselves with their fade, a sinusoid, a measured file), away from the points
+    /// where a slope or a second derivative jumps.
     #[test]
     fn rail_slopes_are_the_derivatives_of_the_offsets() {
         let fra = Irregularities::fra(5, 3, 10.0, 200.0);
@@ -698,7 +742,7 @@ mod tests {
         let measured = Irregularities {
             measured: Some(
                 Measured::parse(
-                    "s_m,alignment_mm,crosslevel_mm,vertical_mm,gauge_mm\n0,0,0,0,0\n50,2,-3,1,0.5\n100,0,0,0,0\n",
+                    "s_m,alignment_mm,crosslevel_mm,vertical_mm,gauge_mm\n0,0,0,0,0\n50,2,-3,1,0.5\n70,1,2,-1,0\n100,0,0,0,0\n",
                     Path::new("m.csv"),
                 )
                 .unwrap(),
@@ -706,35 +750,78 @@ mod tests {
             ..Default::default()
         };
         let eps = 1e-5;
+        let parts = |r: RailOffsets| [r.left_y, r.left_z, r.right_y, r.right_z];
         for (name, irr) in [
             ("fra", &fra),
             ("harmonics", &harmonics),
             ("sinusoid", &sinusoid),
             ("measured", &measured),
         ] {
-            let mut largest = 0.0f64;
+            let (mut largest, mut largest_2) = (0.0f64, 0.0f64);
             for k in 0..400 {
                 // not on a sample (every 0.05 m), a fade's end, a sinusoid's ends or a measured row
                 let s = 12.3456 + 0.4567 * k as f64;
-                let (r, dr) = irr.rails_and_slopes(s);
-                let (p, m) = (irr.rails(s + eps), irr.rails(s - eps));
+                let [r, dr, ddr] = irr.rails_jet(s);
+                let (p, m) = (irr.rails_jet(s + eps), irr.rails_jet(s - eps));
                 assert_eq!(r, irr.rails(s));
-                for (d, (a, b)) in [
-                    (dr.left_y, (p.left_y, m.left_y)),
-                    (dr.left_z, (p.left_z, m.left_z)),
-                    (dr.right_y, (p.right_y, m.right_y)),
-                    (dr.right_z, (p.right_z, m.right_z)),
-                ] {
-                    let fd = (a - b) / (2.0 * eps);
-                    assert!(
-                        (d - fd).abs() < 1e-6 * (1.0 + fd.abs()) + 1e-8,
-                        "{name} at {s} m: slope {d:e}, differences {fd:e}"
-                    );
-                    largest = largest.max(d.abs());
+                for c in 0..4 {
+                    for (d, what) in [(1, "slope"), (2, "second derivative")] {
+                        let got = parts([r, dr, ddr][d])[c];
+                        let fd = (parts(p[d - 1])[c] - parts(m[d - 1])[c]) / (2.0 * eps);
+                        assert!(
+                            (got - fd).abs() < 1e-6 * (1.0 + fd.abs()) + 1e-8,
+                            "{name} at {s} m: {what} {got:e}, differences {fd:e}"
+                        );
+                    }
+                    largest = largest.max(parts(dr)[c].abs());
+                    largest_2 = largest_2.max(parts(ddr)[c].abs());
                 }
             }
-            // the check saw slopes, not only zeros
-            assert!(largest > 1e-5, "{name}: largest slope {largest:e}");
+            // the check saw slopes and second derivatives, not only zeros
+            assert!(
+                largest > 1e-5 && largest_2 > 1e-7,
+                "{name}: largest {largest:e}, {largest_2:e}"
+            );
+        }
+    }
+
+    /// A measured file is read back through its rows with a continuous slope (no kink at a row), and linear data
+    /// are reproduced exactly.
+    #[test]
+    fn measured_irregularity_is_smooth_through_its_rows() {
+        let m = Measured::parse(
+            "s_m,alignment_mm,crosslevel_mm,vertical_mm,gauge_mm\n0,0,0,0,0\n5,2,-1,0,0\n12,1,3,0,0\n20,-2,0,0,0\n",
+            Path::new("m.csv"),
+        )
+        .unwrap();
+        for (i, &si) in m.s.iter().enumerate() {
+            assert_eq!(m.at(si), m.values[i], "through row {i}");
+        }
+        for &si in &m.s[1..m.s.len() - 1] {
+            let (l, r) = (m.jet(si - 1e-9)[1], m.jet(si + 1e-9)[1]);
+            for k in 0..4 {
+                assert!(
+                    (l[k] - r[k]).abs() < 1e-9,
+                    "slope jumps at {si} m: {} {}",
+                    l[k],
+                    r[k]
+                );
+            }
+        }
+        // linear data (uneven rows): the line itself
+        let lin = Measured::parse(
+            "0,0,0,0,0\n3,3,0,0,0\n10,10,0,0,0\n11,11,0,0,0\n",
+            Path::new("l.csv"),
+        )
+        .unwrap();
+        for k in 0..110 {
+            let s = 0.1 * k as f64;
+            let j = lin.jet(s);
+            assert!(
+                (j[0][0] - 1e-3 * s).abs() < 1e-15
+                    && (j[1][0] - 1e-3).abs() < 1e-15
+                    && j[2][0].abs() < 1e-12
+            );
         }
     }
 }
