@@ -445,6 +445,17 @@ fn contact_jacobian_difference(sys: &mut threepiece::system::System, t: f64, x: 
                 rest_d[(r, c)] = 0.0;
             }
         }
+        // the velocity columns (contact damping and creep), relative to each column's largest entry in the block:
+        // the rows' scale is the Hertz stiffness, which would hide them
+        for c in 66 + 6 * b..66 + 6 * b + 6 {
+            let rows = (66 + 6 * b)..(66 + 6 * b + 6);
+            let scale = rows.clone().map(|r| diff[(r, c)].abs()).fold(0.0, f64::max);
+            if scale > 0.0 {
+                for r in rows {
+                    worst = worst.max((chain[(r, c)] - diff[(r, c)]).abs() / scale);
+                }
+            }
+        }
     }
     assert!(largest > 0.5, "the compared block is empty");
     assert_eq!(rest, rest_d, "the Jacobian outside the contact block");
