@@ -191,10 +191,11 @@ impl Sinusoid {
             return [0.0; 3];
         }
         let k = 2.0 * std::f64::consts::PI / self.wavelength;
-        let (sn, cs) = (k * x).sin_cos();
+        // the value as `at` writes it (the same to the last bit)
+        let sn = (2.0 * std::f64::consts::PI * x / self.wavelength).sin();
         [
             self.amplitude * sn,
-            self.amplitude * k * cs,
+            self.amplitude * k * (k * x).cos(),
             -self.amplitude * k * k * sn,
         ]
     }
@@ -759,8 +760,13 @@ mod tests {
         ] {
             let (mut largest, mut largest_2) = (0.0f64, 0.0f64);
             for k in 0..400 {
-                // not on a sample (every 0.05 m), a fade's end, a sinusoid's ends or a measured row
+                // not on a sample (every 0.05 m from 10 m, where the second derivative jumps), a fade's end, a
+                // sinusoid's ends or a measured row
                 let s = 12.3456 + 0.4567 * k as f64;
+                let u = (s - 10.0) / 0.05;
+                if (u - u.round()).abs() < 0.01 {
+                    continue;
+                }
                 let [r, dr, ddr] = irr.rails_jet(s);
                 let (p, m) = (irr.rails_jet(s + eps), irr.rails_jet(s - eps));
                 assert_eq!(r, irr.rails(s));
