@@ -785,8 +785,9 @@ impl System {
     }
 
     /// True when F(t1, x) = F(t0, x) for every x: F depends on time only through the track inputs at the bodies'
-    /// stations, the rail irregularities under the wheelsets (offsets and slopes) and the frame's speed, so when these are the same at
-    /// both times (straight or constant curve, no irregularity there, no ramp) the system is autonomous between them.
+    /// stations, the rail irregularities under the wheelsets (offsets, slopes and second derivatives) and the
+    /// frame's speed, so when these are the same at both times (straight or constant curve, no irregularity there,
+    /// no ramp) the system is autonomous between them.
     pub fn same_inputs(&self, t0: f64, t1: f64) -> bool {
         if self.speed_at(t0) != self.speed_at(t1)
             || self.track_inputs(t0).0 != self.track_inputs(t1).0
@@ -801,9 +802,9 @@ impl System {
         })
     }
 
-    /// The contact table of wheelset `ws` at its shift against the rails (`rails` under it at `t`) and its yaw.
-    /// The table is read at the shift against the rails' centreline and, with a yaw dimension, at the yaw against
-    /// the rails' direction (`rails` = the rails' offsets and slopes under the wheelset).
+    /// The contact table of wheelset `ws`, read at its shift against the rails' centreline and, with a yaw
+    /// dimension, at its yaw against the rails' direction (`rails`: the rails' offsets, slopes and second
+    /// derivatives under the wheelset at `t`, [`crate::track::irregularity::Irregularities::rails_jet`]).
     fn wheelset_table(
         &self,
         ws: usize,
