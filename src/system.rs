@@ -401,6 +401,14 @@ impl WheelEval {
     }
 }
 
+/// The positions q and velocities qd of a state x.
+fn positions_and_velocities(x: &[f64]) -> (&[f64; N_DOF], &[f64; N_DOF]) {
+    (
+        x[..N_DOF].try_into().unwrap(),
+        x[N_DOF..2 * N_DOF].try_into().unwrap(),
+    )
+}
+
 /// The rows a wedge's forces act on, relative to its first component, in the order of `WedgeEval::force` (and of its
 /// inputs).
 const WEDGE_FORCE_ROWS: [usize; 4] = [
@@ -741,20 +749,15 @@ impl System {
         ft: &mut [f64],
     ) -> Result<bool, SystemError> {
         let t1 = t + d;
-        if !(self.ws.contact_valid && self.ws.contact_t == t && self.ws.contact_x[..] == x[..])
-            || self.speed_at(t) != self.speed_at(t1)
-            || self.track_inputs(t).0 != self.track_inputs(t1).0
-        {
+        if !(self.ws.contact_valid && self.ws.contact_t == t && self.ws.contact_x[..] == x[..]) {
             return Ok(false);
         }
-        let q: &[f64; N_DOF] = x[..N_DOF].try_into().unwrap();
-        let qd: &[f64; N_DOF] = x[N_DOF..2 * N_DOF].try_into().unwrap();
-        let ti = self.track_inputs(t1);
+        let Some(ti) = self.same_body_inputs(t, t1) else {
+            return Ok(false);
+        };
+        let (q, qd) = positions_and_velocities(x);
         self.element_kinematics(q, qd, &ti);
-        let mut contact = [0.0; N_DOF];
-        for ws in 0..4 {
-            self.wheelset_contact(t1, ws, &ti, q, qd, &mut contact, false, None)?;
-        }
+        let contact = self.contact_forces(t1, &ti, q, qd, false)?;
         let m = self.wagon.mass_diag();
         ft.fill(0.0);
         for i in 0..N_DOF {
@@ -767,8 +770,7 @@ impl System {
     /// rail on which the contact damping acts, at state `x` and time `t` (wheels in the order of the outputs:
     /// wheelset 1 left, right, wheelset 2 left, ...).
     pub fn wheel_penetrations(&mut self, t: f64, x: &[f64]) -> Result<[[f64; 2]; 8], SystemError> {
-        let q: &[f64; N_DOF] = x[..N_DOF].try_into().unwrap();
-        let qd: &[f64; N_DOF] = x[N_DOF..2 * N_DOF].try_into().unwrap();
+        let (q, qd) = positions_and_velocities(x);
         let ti = self.track_inputs(t);
         self.element_kinematics(q, qd, &ti);
         let mut out = [[0.0; 2]; 8];
@@ -784,14 +786,36 @@ impl System {
         Ok(out)
     }
 
+    /// The track inputs at the bodies' stations when they and the frame's speed are the same at `t0` and `t1` (what
+    /// F takes in time but the rails under the wheelsets), else None.
+    fn same_body_inputs(&self, t0: f64, t1: f64) -> Option<TrackInputs> {
+        let ti = self.track_inputs(t0);
+        (self.speed_at(t0) == self.speed_at(t1) && ti.0 == self.track_inputs(t1).0).then_some(ti)
+    }
+
+    /// The wheel/rail generalised forces of all four wheelsets (length N_DOF); uses self.ws.e / self.ws.e_dot /
+    /// self.ws.g, which must be current for that q.
+    fn contact_forces(
+        &mut self,
+        t: f64,
+        ti: &TrackInputs,
+        q: &[f64; N_DOF],
+        qd: &[f64; N_DOF],
+        observe: bool,
+    ) -> Result<[f64; N_DOF], SystemError> {
+        let mut contact = [0.0; N_DOF];
+        for ws in 0..4 {
+            self.wheelset_contact(t, ws, ti, q, qd, &mut contact, observe, None)?;
+        }
+        Ok(contact)
+    }
+
     /// True when F(t1, x) = F(t0, x) for every x: F depends on time only through the track inputs at the bodies'
     /// stations, the rail irregularities under the wheelsets (offsets, slopes and second derivatives) and the
     /// frame's speed, so when these are the same at both times (straight or constant curve, no irregularity there,
     /// no ramp) the system is autonomous between them.
     pub fn same_inputs(&self, t0: f64, t1: f64) -> bool {
-        if self.speed_at(t0) != self.speed_at(t1)
-            || self.track_inputs(t0).0 != self.track_inputs(t1).0
-        {
+        if self.same_body_inputs(t0, t1).is_none() {
             return false;
         }
         // the rails' offsets, slopes and second derivatives (the contact damping takes their velocities, a yaw
@@ -1008,8 +1032,7 @@ impl System {
         xdot: &mut [f64],
         observe: bool,
     ) -> Result<(), SystemError> {
-        let q: &[f64; N_DOF] = x[..N_DOF].try_into().unwrap();
-        let qd: &[f64; N_DOF] = x[N_DOF..2 * N_DOF].try_into().unwrap();
+        let (q, qd) = positions_and_velocities(x);
         let ti = self.track_inputs(t);
         let speed = self.speed_at(t);
         self.wagon.forces(q, qd, &ti, speed, &mut self.ws.f);
@@ -1117,11 +1140,8 @@ impl System {
             }
         }
         self.ws.g.mul_t_add(-1.0, &fe, &mut gen);
-        let mut contact = [0.0; N_DOF];
         self.ws.contact_valid = false;
-        for ws in 0..4 {
-            self.wheelset_contact(t, ws, &ti, q, qd, &mut contact, observe, None)?;
-        }
+        let contact = self.contact_forces(t, &ti, q, qd, observe)?;
         self.ws.contact = contact;
         self.ws.contact_t = t;
         self.ws.contact_x.copy_from_slice(x);
