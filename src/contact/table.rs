@@ -841,19 +841,31 @@ pub(crate) fn pchip_slopes(xs: &[f64], ys: &[f64]) -> Vec<f64> {
 #[inline]
 pub(crate) fn hermite(xs: &[f64], ys: &[f64], ms: &[f64], i: usize, x: f64) -> (f64, f64) {
     let hh = xs[i + 1] - xs[i];
-    let t = (x - xs[i]) / hh;
+    let [v, d, _] = cubic_hermite([ys[i], ys[i + 1]], [ms[i], ms[i + 1]], hh, (x - xs[i]) / hh);
+    (v, d)
+}
+
+/// The cubic through values `y` with slopes `m` at the ends of an interval of length `hh`, at its fraction `t`:
+/// value, first and second derivative in x.
+#[inline]
+pub(crate) fn cubic_hermite(y: [f64; 2], m: [f64; 2], hh: f64, t: f64) -> [f64; 3] {
     let (t2, t3) = (t * t, t * t * t);
-    let (m0, m1) = (ms[i], ms[i + 1]);
-    let v = (2.0 * t3 - 3.0 * t2 + 1.0) * ys[i]
+    let [m0, m1] = m;
+    let v = (2.0 * t3 - 3.0 * t2 + 1.0) * y[0]
         + (t3 - 2.0 * t2 + t) * hh * m0
-        + (-2.0 * t3 + 3.0 * t2) * ys[i + 1]
+        + (-2.0 * t3 + 3.0 * t2) * y[1]
         + (t3 - t2) * hh * m1;
-    let d = ((6.0 * t2 - 6.0 * t) * ys[i]
+    let d = ((6.0 * t2 - 6.0 * t) * y[0]
         + (3.0 * t2 - 4.0 * t + 1.0) * hh * m0
-        + (-6.0 * t2 + 6.0 * t) * ys[i + 1]
+        + (-6.0 * t2 + 6.0 * t) * y[1]
         + (3.0 * t2 - 2.0 * t) * hh * m1)
         / hh;
-    (v, d)
+    let dd = ((12.0 * t - 6.0) * y[0]
+        + (6.0 * t - 4.0) * hh * m0
+        + (-12.0 * t + 6.0) * y[1]
+        + (6.0 * t - 2.0) * hh * m1)
+        / (hh * hh);
+    [v, d, dd]
 }
 
 /// Monotone piecewise cubic Hermite interpolation (Fritsch & Carlson 1980) of (xs, ys) at x: (value, derivative).

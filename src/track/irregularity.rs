@@ -97,12 +97,7 @@ pub struct Harmonics {
 
 impl Harmonics {
     pub fn at(&self, s: f64) -> f64 {
-        self.omega
-            .iter()
-            .zip(&self.amplitude)
-            .zip(&self.phase)
-            .map(|((w, a), p)| a * (w * s + p).cos())
-            .sum()
+        self.jet(s)[0]
     }
 
     /// [`Harmonics::at`] and its first and second derivatives in s.
@@ -176,11 +171,7 @@ pub struct Sinusoid {
 
 impl Sinusoid {
     pub fn at(&self, s: f64) -> f64 {
-        let x = s - self.start;
-        if x < 0.0 || x > self.cycles * self.wavelength {
-            return 0.0;
-        }
-        self.amplitude * (2.0 * std::f64::consts::PI * x / self.wavelength).sin()
+        self.jet(s)[0]
     }
 
     /// [`Sinusoid::at`] and its first and second derivatives in s (zero outside the stretch: the slope jumps at
@@ -191,7 +182,6 @@ impl Sinusoid {
             return [0.0; 3];
         }
         let k = 2.0 * std::f64::consts::PI / self.wavelength;
-        // the value as `at` writes it (the same to the last bit)
         let sn = (2.0 * std::f64::consts::PI * x / self.wavelength).sin();
         [
             self.amplitude * sn,
@@ -300,38 +290,17 @@ impl Measured {
         let i = self.s.partition_point(|&x| x <= s).clamp(1, n - 1);
         let h = self.s[i] - self.s[i - 1];
         let t = (s - self.s[i - 1]) / h;
-        let (t2, t3) = (t * t, t * t * t);
-        // the cubic Hermite basis, its first and second derivatives in t
-        let b = [
-            2.0 * t3 - 3.0 * t2 + 1.0,
-            t3 - 2.0 * t2 + t,
-            -2.0 * t3 + 3.0 * t2,
-            t3 - t2,
-        ];
-        let db = [
-            6.0 * t2 - 6.0 * t,
-            3.0 * t2 - 4.0 * t + 1.0,
-            -6.0 * t2 + 6.0 * t,
-            3.0 * t2 - 2.0 * t,
-        ];
-        let ddb = [
-            12.0 * t - 6.0,
-            6.0 * t - 4.0,
-            -12.0 * t + 6.0,
-            6.0 * t - 2.0,
-        ];
         let mut j = [[0.0; 4]; 3];
         for k in 0..4 {
-            let c = [
-                self.values[i - 1][k],
-                h * self.row_slope(i - 1, k),
-                self.values[i][k],
-                h * self.row_slope(i, k),
-            ];
-            let dot = |w: &[f64; 4]| w.iter().zip(&c).map(|(a, b)| a * b).sum::<f64>();
-            j[0][k] = dot(&b);
-            j[1][k] = dot(&db) / h;
-            j[2][k] = dot(&ddb) / (h * h);
+            let c = crate::contact::table::cubic_hermite(
+                [self.values[i - 1][k], self.values[i][k]],
+                [self.row_slope(i - 1, k), self.row_slope(i, k)],
+                h,
+                t,
+            );
+            for d in 0..3 {
+                j[d][k] = c[d];
+            }
         }
         j
     }
