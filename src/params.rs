@@ -297,6 +297,11 @@ impl Params {
         Self::from_toml_str(&text, path)
     }
 
+    /// The built-in parameter sets' names, comma separated (for messages).
+    pub fn builtin_names() -> String {
+        BUILTIN.iter().map(|b| b.0).collect::<Vec<_>>().join(", ")
+    }
+
     /// A built-in parameter set (`loaded`, `empty`), or a file path.
     pub fn builtin_or_file(name: &str) -> Result<Params, ParamError> {
         match BUILTIN.iter().find(|(n, _, _)| *n == name) {

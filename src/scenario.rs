@@ -441,11 +441,10 @@ impl<'de> Deserialize<'de> for Vehicle {
         impl serde::de::Visitor<'_> for V {
             type Value = Vehicle;
             fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                let known: Vec<&str> = crate::params::BUILTIN.iter().map(|b| b.0).collect();
                 write!(
                     f,
                     "text: a built-in vehicle ({}) or the path of a parameter file",
-                    known.join(", ")
+                    Params::builtin_names()
                 )
             }
             fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Vehicle, E> {
@@ -679,20 +678,21 @@ impl Check<'_> {
         let vehicle = raw.vehicle.map(|v| v.0).unwrap_or_else(|| "loaded".into());
         let params = if crate::params::BUILTIN.iter().any(|(n, _, _)| *n == vehicle) {
             Params::builtin_or_file(&vehicle)?
-        } else if !base.join(&vehicle).is_file() {
-            // neither a built-in set nor a file: the scenario's field is wrong, not a parameter file
-            let known: Vec<&str> = crate::params::BUILTIN.iter().map(|b| b.0).collect();
-            return Err(ScenarioError::Field {
-                file: self.file.to_path_buf(),
-                field: "vehicle".into(),
-                message: format!(
-                    "`{vehicle}` is neither a built-in vehicle ({}) nor a parameter file ({} is not a file)",
-                    known.join(", "),
-                    base.join(&vehicle).display()
-                ),
-            });
         } else {
-            Params::load(&base.join(&vehicle))?
+            let path = base.join(&vehicle);
+            if !path.is_file() {
+                // neither a built-in set nor a file: the scenario's field is wrong, not a parameter file
+                return Err(ScenarioError::Field {
+                    file: self.file.to_path_buf(),
+                    field: "vehicle".into(),
+                    message: format!(
+                        "`{vehicle}` is neither a built-in vehicle ({}) nor a parameter file ({} is not a file)",
+                        Params::builtin_names(),
+                        path.display()
+                    ),
+                });
+            }
+            Params::load(&path)?
         };
         let pos = |x: f64| x > 0.0;
         let speed = self.req(
