@@ -197,6 +197,113 @@ pub fn grid_up_to_first_hunting(
 /// critical speed depend on the machine; on 2 cores, as here and in CI, the same.
 const SECTION_POINTS: usize = 2;
 
+/// The interior points of a section-search round in the bracket (`lo`, `hi`); None when the floats' spacing leaves
+/// no point strictly inside it (a tolerance below that spacing).
+fn section_points(lo: f64, hi: f64) -> Option<Vec<f64>> {
+    let n = SECTION_POINTS;
+    let pts: Vec<f64> = (1..=n)
+        .map(|i| lo + (hi - lo) * i as f64 / (n + 1) as f64)
+        .collect();
+    if pts.iter().any(|&v| v <= lo || v >= hi) {
+        None
+    } else {
+        Some(pts)
+    }
+}
+
+/// One round of the section search at the points `p` (ascending) and, ahead of its outcome, the next round's points
+/// `q` for the case that `p[0]` hunts (empty: none). That case is the one a round waits longest for, since a hunting
+/// run goes flange to flange to its end, while the runs above it are stopped; a core that would wait for it runs
+/// the next round instead. The tasks are taken in the order `p`, then `q`, by as many workers as the thread pool
+/// has, and only while they can still decide the search; a run that no longer can is stopped at its next step
+/// ([`crate::interrupt::run_cancellable`]):
+/// - `p[i]`, i > 0: not once a lower point of `p` hunts;
+/// - `q[j]`: not once `p[0]` is found stable, nor once a lower point of `q` hunts.
+///
+/// Returns the runs of `p` up to its first hunting one (all of them if none hunts), as
+/// [`grid_up_to_first_hunting`] gives them, and, when `p[0]` hunts, those of `q` in the same way: the runs, and so
+/// the search's result, are those of the two rounds one after the other, on any number of threads. `started` is
+/// called as each run starts (for a progress bar; every started run ends).
+fn round_with_lookahead(
+    p: &[f64],
+    q: &[f64],
+    run: &(impl Fn(f64) -> HuntRun + Sync),
+    started: &(impl Fn() + Sync),
+) -> (Vec<HuntRun>, Option<Vec<HuntRun>>) {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{Arc, Mutex};
+    let speeds: Vec<f64> = p.iter().chain(q).copied().collect();
+    let np = p.len();
+    let n = speeds.len();
+    struct State {
+        taken: Vec<bool>,
+        done: Vec<Option<HuntRun>>,
+    }
+    // whether task i can still decide the search, given the runs done
+    let needed = |st: &State, i: usize| -> bool {
+        let hunts = |k: usize| st.done[k].as_ref().is_some_and(|r| r.hunting);
+        if i < np {
+            !(0..i).any(hunts)
+        } else {
+            let p0_stable = st.done[0].as_ref().is_some_and(|r| !r.hunting);
+            !p0_stable && !(np..i).any(hunts)
+        }
+    };
+    let state = Mutex::new(State {
+        taken: vec![false; n],
+        done: (0..n).map(|_| None).collect(),
+    });
+    let flags: Vec<Arc<AtomicBool>> = (0..n).map(|_| Arc::new(AtomicBool::new(false))).collect();
+    fn locked<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+        m.lock().unwrap_or_else(|e| e.into_inner())
+    }
+    let workers = rayon::current_num_threads().clamp(1, n.max(1));
+    rayon::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|_| loop {
+                // the first task not taken that can still decide the search; none: this worker is done (the set
+                // of such tasks only shrinks as runs end)
+                let i = {
+                    let mut st = locked(&state);
+                    let Some(i) = (0..n).find(|&i| !st.taken[i] && needed(&st, i)) else {
+                        break;
+                    };
+                    st.taken[i] = true;
+                    i
+                };
+                started();
+                let r = crate::interrupt::run_cancellable(&flags[i], || run(speeds[i]));
+                let mut st = locked(&state);
+                st.done[i] = Some(r);
+                // the runs going that can no longer decide it: stop them
+                for k in 0..n {
+                    if st.taken[k] && st.done[k].is_none() && !needed(&st, k) {
+                        flags[k].store(true, Ordering::SeqCst);
+                    }
+                }
+            });
+        }
+    });
+    let done = state.into_inner().unwrap_or_else(|e| e.into_inner()).done;
+    // the runs of a round up to its first hunting one; each of them could decide the search to its end, so it ran
+    // whole
+    let deciding = |runs: &[Option<HuntRun>]| -> Vec<HuntRun> {
+        let mut out = Vec::new();
+        for r in runs {
+            let r = r.clone().expect("a run that decides the round has run");
+            let hunting = r.hunting;
+            out.push(r);
+            if hunting {
+                break;
+            }
+        }
+        out
+    };
+    let p_runs = deciding(&done[..np]);
+    let q_runs = (!q.is_empty() && p_runs[0].hunting).then(|| deciding(&done[np..]));
+    (p_runs, q_runs)
+}
+
 /// Result of a nonlinear critical-speed search for one friction pair.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct NonlinearCritical {
@@ -211,6 +318,103 @@ pub struct NonlinearCritical {
     pub runs: Vec<HuntRun>,
     pub simulations: usize,
     pub wall_time_s: f64,
+}
+
+/// What a search found: its runs in the order they decide it, the speeds tried, and the final bracket (the lowest
+/// hunting speed and the highest stable one below it; None where the grid has none).
+struct Searched {
+    runs: Vec<HuntRun>,
+    speeds_tried: Vec<f64>,
+    hunting: Option<f64>,
+    stable: Option<f64>,
+}
+
+/// The search of [`nonlinear_critical_speed`] with the runs of `run` (the progress bar counts them as they start
+/// and `run` as they end): the grid up to its first hunting speed, then section-search rounds on the bracket to
+/// `tolerance`. With `lookahead`, each round runs the next one ahead of its outcome ([`round_with_lookahead`]);
+/// the runs and the result are the same either way.
+fn search(
+    grid: &[f64],
+    tolerance: f64,
+    run: &(impl Fn(f64) -> HuntRun + Sync),
+    progress: Option<&indicatif::ProgressBar>,
+    lookahead: bool,
+) -> Searched {
+    let (mut runs, started) = grid_up_to_first_hunting(grid, run);
+    // the grid's speeds above its first hunting one that were not started leave the progress bar
+    if let Some(p) = progress {
+        p.set_length(
+            p.length()
+                .unwrap_or(0)
+                .saturating_sub((grid.len() - started) as u64),
+        );
+    }
+    let mut out = Searched {
+        speeds_tried: runs.iter().map(|r| r.speed_m_s).collect(),
+        runs: Vec::new(),
+        hunting: None,
+        stable: None,
+    };
+    if let Some(k) = runs.iter().position(|r| r.hunting) {
+        let mut hi = runs[k].speed_m_s;
+        let mut lo = if k > 0 {
+            Some(runs[k - 1].speed_m_s)
+        } else {
+            None
+        };
+        if let Some(mut l) = lo {
+            // a fixed number of points per round (the bracket shrinks 3 times), so that the result is the same on
+            // any number of cores (the grid's is)
+            let started = || {
+                if let Some(p) = progress {
+                    p.inc_length(1);
+                }
+            };
+            // the runs of the round ahead, done while this one's lowest point ran
+            let mut ahead: Option<Vec<HuntRun>> = None;
+            while hi - l > tolerance {
+                // a tolerance below the floats' spacing: the bracket cannot shrink further
+                let Some(pts) = section_points(l, hi) else {
+                    break;
+                };
+                // as the grid: the points above the first hunting one do not move the bracket
+                let rs = match ahead.take() {
+                    Some(rs) => {
+                        debug_assert!(rs.iter().zip(&pts).all(|(r, &v)| r.speed_m_s == v));
+                        rs
+                    }
+                    None => {
+                        // the next round if the lowest point hunts: the bracket (l, pts[0])
+                        let next = if lookahead && pts[0] - l > tolerance {
+                            section_points(l, pts[0]).unwrap_or_default()
+                        } else {
+                            Vec::new()
+                        };
+                        let (rs, next_rs) = round_with_lookahead(&pts, &next, run, &started);
+                        ahead = next_rs;
+                        rs
+                    }
+                };
+                // the new bracket: the first hunting point and the stable point below it
+                let first = rs.iter().position(|r| r.hunting);
+                match first {
+                    Some(0) => hi = rs[0].speed_m_s,
+                    Some(j) => {
+                        l = rs[j - 1].speed_m_s;
+                        hi = rs[j].speed_m_s;
+                    }
+                    None => l = rs[rs.len() - 1].speed_m_s,
+                }
+                out.speeds_tried.extend(rs.iter().map(|r| r.speed_m_s));
+                runs.extend(rs);
+            }
+            lo = Some(l);
+        }
+        out.hunting = Some(hi);
+        out.stable = lo;
+    }
+    out.runs = runs;
+    out
 }
 
 /// The nonlinear critical speed of `sc` for `pair` over the scenario's `[stability]` grid.
@@ -231,82 +435,30 @@ pub fn nonlinear_critical_speed(
         }
         r
     };
-    // the speeds up to the first hunting one; those above it that were not started leave the progress bar
-    let up_to_first_hunting = |speeds: &[f64]| {
-        let (rs, started) = grid_up_to_first_hunting(speeds, &run_one);
-        if let Some(p) = progress {
-            p.set_length(
-                p.length()
-                    .unwrap_or(0)
-                    .saturating_sub((speeds.len() - started) as u64),
-            );
+    let found = search(&grid, st.tolerance, &run_one, progress, true);
+    let mode_label = match found.hunting {
+        Some(hi) => {
+            let f = found
+                .runs
+                .iter()
+                .find(|r| r.speed_m_s == hi)
+                .map(|r| r.freq_hz)
+                .unwrap_or(0.0);
+            format!("leading wheelset hunting (limit cycle, {f:.2} Hz)")
         }
-        rs
+        None => String::new(),
     };
-    let mut runs = up_to_first_hunting(&grid);
-    let mut out = NonlinearCritical {
+    NonlinearCritical {
         adapter_mu_static: pair.0,
         adapter_mu_kinetic: pair.1,
-        critical_speed_m_s: None,
-        highest_stable_m_s: None,
-        mode_label: String::new(),
-        speeds_tried: runs.iter().map(|r| r.speed_m_s).collect(),
-        runs: Vec::new(),
-        simulations: 0,
-        wall_time_s: 0.0,
-    };
-    if let Some(k) = runs.iter().position(|r| r.hunting) {
-        let mut hi = runs[k].speed_m_s;
-        let mut lo = if k > 0 {
-            Some(runs[k - 1].speed_m_s)
-        } else {
-            None
-        };
-        if let Some(mut l) = lo {
-            // a fixed number of points per round (the bracket shrinks 3 times), so that the result is the same on
-            // any number of cores (the grid's is)
-            let workers = SECTION_POINTS;
-            while hi - l > st.tolerance {
-                let pts: Vec<f64> = (1..=workers)
-                    .map(|i| l + (hi - l) * i as f64 / (workers + 1) as f64)
-                    .collect();
-                // a tolerance below the floats' spacing: the bracket cannot shrink further
-                if pts.iter().any(|&v| v <= l || v >= hi) {
-                    break;
-                }
-                if let Some(p) = progress {
-                    p.inc_length(pts.len() as u64);
-                }
-                // as the grid: the points above the first hunting one do not move the bracket
-                let rs = up_to_first_hunting(&pts);
-                // the new bracket: the first hunting point and the stable point below it
-                let first = rs.iter().position(|r| r.hunting);
-                match first {
-                    Some(0) => hi = rs[0].speed_m_s,
-                    Some(j) => {
-                        l = rs[j - 1].speed_m_s;
-                        hi = rs[j].speed_m_s;
-                    }
-                    None => l = rs[rs.len() - 1].speed_m_s,
-                }
-                out.speeds_tried.extend(rs.iter().map(|r| r.speed_m_s));
-                runs.extend(rs);
-            }
-            lo = Some(l);
-        }
-        out.critical_speed_m_s = Some(hi);
-        out.highest_stable_m_s = lo;
-        let f = runs
-            .iter()
-            .find(|r| r.speed_m_s == hi)
-            .map(|r| r.freq_hz)
-            .unwrap_or(0.0);
-        out.mode_label = format!("leading wheelset hunting (limit cycle, {f:.2} Hz)");
+        critical_speed_m_s: found.hunting,
+        highest_stable_m_s: found.stable,
+        mode_label,
+        speeds_tried: found.speeds_tried,
+        simulations: found.runs.len(),
+        runs: found.runs,
+        wall_time_s: start.elapsed().as_secs_f64(),
     }
-    out.simulations = runs.len();
-    out.runs = runs;
-    out.wall_time_s = start.elapsed().as_secs_f64();
-    out
 }
 
 /// Result of the ramp-down procedure.
@@ -419,6 +571,70 @@ mod tests {
             wall_time_s: 0.0,
             steps: 0,
             error: None,
+        }
+    }
+
+    /// The search with each round's next one run ahead of its outcome gives the runs and the bracket of the rounds
+    /// one after the other: with 1, 2 and 4 threads, for hunting that sets in at a speed (between grid points, at
+    /// one, at a section point, below the grid, above it) and for hunting that is not monotonic in the speed (a
+    /// stable band inside the bracket, a hunting grid point below a stable one). The runs take a time that depends
+    /// on the speed, so that they end in another order than they start.
+    #[test]
+    fn lookahead_search_equals_the_rounds_one_after_the_other() {
+        let grid: Vec<f64> = (0..10).map(|i| 16.0 + 2.0 * i as f64).collect();
+        type Hunts = Box<dyn Fn(f64) -> bool + Sync>;
+        let patterns: Vec<(&str, Hunts)> = vec![
+            ("from 30.4", Box::new(|v| v >= 30.4)),
+            ("from 21.05", Box::new(|v| v >= 21.05)),
+            ("from 30", Box::new(|v| v >= 30.0)),
+            ("from a section point", Box::new(|v| v >= 28.0 + 2.0 / 3.0)),
+            ("everywhere", Box::new(|_| true)),
+            ("nowhere", Box::new(|_| false)),
+            (
+                "a stable band",
+                Box::new(|v| v >= 28.3 && !(29.0..29.5).contains(&v)),
+            ),
+            ("a hunting grid point", Box::new(|v| v == 22.0 || v >= 31.0)),
+            (
+                "stable above the first round's low point",
+                Box::new(|v| (30.5..31.0).contains(&v) || v >= 31.6),
+            ),
+        ];
+        for (name, hunts) in &patterns {
+            let run = |v: f64| {
+                // hunting runs are the long ones, as in the wagon's searches
+                let us = if hunts(v) { 400 } else { 50 } + (v * 37.0) as u64 % 200;
+                std::thread::sleep(std::time::Duration::from_micros(us));
+                fake(v, hunts(v))
+            };
+            let summary = |s: &Searched| {
+                (
+                    s.runs
+                        .iter()
+                        .map(|r| (r.speed_m_s, r.hunting))
+                        .collect::<Vec<_>>(),
+                    s.speeds_tried.clone(),
+                    s.hunting,
+                    s.stable,
+                )
+            };
+            let one_after_the_other = summary(&search(&grid, 0.25, &run, None, false));
+            for threads in [1, 2, 4] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let ahead = pool.install(|| summary(&search(&grid, 0.25, &run, None, true)));
+                assert_eq!(ahead, one_after_the_other, "{name}, {threads} threads");
+            }
+            // the bracket itself: a hunting speed over a stable one, within the tolerance
+            let (_, _, hi, lo) = one_after_the_other;
+            if let (Some(hi), Some(lo)) = (hi, lo) {
+                assert!(
+                    hunts(hi) && !hunts(lo) && hi - lo <= 0.25,
+                    "{name}: ({lo}, {hi})"
+                );
+            }
         }
     }
 
