@@ -2,8 +2,9 @@
 //! scenario's track (the sinusoidal alignment irregularity of the paper's Fig. 21, then perfect track) at a speed;
 //! if the leading wheelset's lateral oscillation at the end of the run has not decayed (a limit cycle: hunting),
 //! the speed is unstable. Speeds of a grid run in parallel (rayon); the lowest hunting speed of the grid and the
-//! stable one below it are then refined by parallel section search (with k workers, k interior points per round,
-//! the bracket shrinks k + 1 times) to the scenario's tolerance.
+//! stable one below it are then refined by parallel section search (2 interior points per round, the bracket
+//! shrinks 3 times) to the scenario's tolerance, each round running the next one ahead of its outcome
+//! ([`round_with_lookahead`]).
 //!
 //! The ramp-down procedure, for comparison: one run that starts hunting above the critical speed (after the same
 //! irregularity) and decelerates slowly; the speed at which the limit cycle dies is the critical speed of the
