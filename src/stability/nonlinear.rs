@@ -3,8 +3,8 @@
 //! if the leading wheelset's lateral oscillation at the end of the run has not decayed (a limit cycle: hunting),
 //! the speed is unstable. Speeds of a grid run in parallel (rayon); the lowest hunting speed of the grid and the
 //! stable one below it are then refined by parallel section search (2 interior points per round, the bracket
-//! shrinks 3 times) to the scenario's tolerance, each round running the next one ahead of its outcome
-//! ([`round_with_lookahead`]).
+//! shrinks 3 times) to the scenario's tolerance. The runs are taken ahead of their outcomes, each run not yet
+//! known guessed to hunt (`plan`, `search_ahead`); the result is that of the rounds one after the other.
 //!
 //! The ramp-down procedure, for comparison: one run that starts hunting above the critical speed (after the same
 //! irregularity) and decelerates slowly; the speed at which the limit cycle dies is the critical speed of the
@@ -212,99 +212,6 @@ fn section_points(lo: f64, hi: f64) -> Option<Vec<f64>> {
     }
 }
 
-/// One round of the section search at the points `p` (ascending) and, ahead of its outcome, the next round's points
-/// `q` for the case that `p[0]` hunts (empty: none). That case is the one a round waits longest for, since a hunting
-/// run goes flange to flange to its end, while the runs above it are stopped; a core that would wait for it runs
-/// the next round instead. The tasks are taken in the order `p`, then `q`, by as many workers as the thread pool
-/// has, and only while they can still decide the search; a run that no longer can is stopped at its next step
-/// ([`crate::interrupt::run_cancellable`]):
-/// - `p[i]`, i > 0: not once a lower point of `p` hunts;
-/// - `q[j]`: not once `p[0]` is found stable, nor once a lower point of `q` hunts.
-///
-/// Returns the runs of `p` up to its first hunting one (all of them if none hunts), as
-/// [`grid_up_to_first_hunting`] gives them, and, when `p[0]` hunts, those of `q` in the same way: the runs, and so
-/// the search's result, are those of the two rounds one after the other, on any number of threads. `started` is
-/// called as each run starts (for a progress bar; every started run ends).
-fn round_with_lookahead(
-    p: &[f64],
-    q: &[f64],
-    run: &(impl Fn(f64) -> HuntRun + Sync),
-    started: &(impl Fn() + Sync),
-) -> (Vec<HuntRun>, Option<Vec<HuntRun>>) {
-    use std::sync::atomic::{AtomicBool, Ordering};
-    use std::sync::{Arc, Mutex};
-    let speeds: Vec<f64> = p.iter().chain(q).copied().collect();
-    let np = p.len();
-    let n = speeds.len();
-    struct State {
-        taken: Vec<bool>,
-        done: Vec<Option<HuntRun>>,
-    }
-    // whether task i can still decide the search, given the runs done
-    let needed = |st: &State, i: usize| -> bool {
-        let hunts = |k: usize| st.done[k].as_ref().is_some_and(|r| r.hunting);
-        if i < np {
-            !(0..i).any(hunts)
-        } else {
-            let p0_stable = st.done[0].as_ref().is_some_and(|r| !r.hunting);
-            !p0_stable && !(np..i).any(hunts)
-        }
-    };
-    let state = Mutex::new(State {
-        taken: vec![false; n],
-        done: (0..n).map(|_| None).collect(),
-    });
-    let flags: Vec<Arc<AtomicBool>> = (0..n).map(|_| Arc::new(AtomicBool::new(false))).collect();
-    fn locked<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-        m.lock().unwrap_or_else(|e| e.into_inner())
-    }
-    let workers = rayon::current_num_threads().clamp(1, n.max(1));
-    rayon::scope(|s| {
-        for _ in 0..workers {
-            s.spawn(|_| loop {
-                // the first task not taken that can still decide the search; none: this worker is done (the set
-                // of such tasks only shrinks as runs end)
-                let i = {
-                    let mut st = locked(&state);
-                    let Some(i) = (0..n).find(|&i| !st.taken[i] && needed(&st, i)) else {
-                        break;
-                    };
-                    st.taken[i] = true;
-                    i
-                };
-                started();
-                let r = crate::interrupt::run_cancellable(&flags[i], || run(speeds[i]));
-                let mut st = locked(&state);
-                st.done[i] = Some(r);
-                // the runs going that can no longer decide it: stop them
-                for k in 0..n {
-                    if st.taken[k] && st.done[k].is_none() && !needed(&st, k) {
-                        flags[k].store(true, Ordering::SeqCst);
-                    }
-                }
-            });
-        }
-    });
-    let done = state.into_inner().unwrap_or_else(|e| e.into_inner()).done;
-    // the runs of a round up to its first hunting one; each of them could decide the search to its end, so it ran
-    // whole
-    let deciding = |runs: &[Option<HuntRun>]| -> Vec<HuntRun> {
-        let mut out = Vec::new();
-        for r in runs {
-            let r = r.clone().expect("a run that decides the round has run");
-            let hunting = r.hunting;
-            out.push(r);
-            if hunting {
-                break;
-            }
-        }
-        out
-    };
-    let p_runs = deciding(&done[..np]);
-    let q_runs = (!q.is_empty() && p_runs[0].hunting).then(|| deciding(&done[np..]));
-    (p_runs, q_runs)
-}
-
 /// Result of a nonlinear critical-speed search for one friction pair.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct NonlinearCritical {
@@ -321,6 +228,165 @@ pub struct NonlinearCritical {
     pub wall_time_s: f64,
 }
 
+/// The runs of the search in the order it needs them, as far as the outcomes `known` decide it, and beyond that on
+/// the guess that each run not yet known hunts, the outcome a search waits longest for (a hunting run goes flange
+/// to flange to its end). The grid is walked up to its first hunting speed; its lowest speed not yet known is
+/// guessed to hunt, and the section rounds in the bracket below it come before the grid speeds above it. A round's
+/// lowest point not yet known is guessed likewise: its other point, then the next round in the bracket below it.
+/// Every speed on the search's true path is in the list once the outcomes before it are known, so a run not in the
+/// list cannot decide the search.
+fn plan(grid: &[f64], tolerance: f64, known: &impl Fn(f64) -> Option<bool>) -> Vec<f64> {
+    let mut out = Vec::new();
+    // the section rounds in (lo, hi), their outcomes known or guessed
+    let rounds = |out: &mut Vec<f64>, mut lo: f64, mut hi: f64| {
+        while hi - lo > tolerance {
+            let Some(pts) = section_points(lo, hi) else {
+                break;
+            };
+            out.push(pts[0]);
+            match known(pts[0]) {
+                Some(true) => hi = pts[0],
+                // the other point is needed if the low one is stable; the guess is that it hunts
+                None => {
+                    out.push(pts[1]);
+                    hi = pts[0];
+                }
+                Some(false) => {
+                    out.push(pts[1]);
+                    match known(pts[1]) {
+                        Some(false) => lo = pts[1],
+                        Some(true) | None => {
+                            lo = pts[0];
+                            hi = pts[1];
+                        }
+                    }
+                }
+            }
+        }
+    };
+    for (i, &g) in grid.iter().enumerate() {
+        out.push(g);
+        match known(g) {
+            Some(false) => continue,
+            Some(true) => {
+                if i > 0 {
+                    rounds(&mut out, grid[i - 1], g);
+                }
+                return out;
+            }
+            None => {
+                // guessed to hunt: the rounds below it first, then the grid above it
+                if i > 0 {
+                    rounds(&mut out, grid[i - 1], g);
+                }
+                for &h in &grid[i + 1..] {
+                    out.push(h);
+                    if known(h) == Some(true) {
+                        break;
+                    }
+                }
+                return out;
+            }
+        }
+    }
+    out
+}
+
+/// The search of [`nonlinear_critical_speed`] run ahead of its outcomes: workers (as many as the thread pool has)
+/// take the first speed of [`plan`] not taken, and a run that drops out of the plan as outcomes come in is stopped
+/// at its next step ([`crate::interrupt::run_cancellable`]) and forgotten. A worker that finds nothing to take
+/// leaves (its thread goes back to the pool, to the other searches); one that takes a speed while more are waiting
+/// calls another in. When every speed of the plan is known, the plan is the search's true path, and the runs are
+/// read from it as the search one round after the other reads them: the same runs and the same result on any
+/// number of threads.
+fn search_ahead(
+    grid: &[f64],
+    tolerance: f64,
+    run: &(impl Fn(f64) -> HuntRun + Sync),
+    started: &(impl Fn() + Sync),
+) -> Vec<HuntRun> {
+    use std::collections::HashMap;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{Arc, Mutex};
+    #[derive(Default)]
+    struct State {
+        done: HashMap<u64, HuntRun>,
+        going: HashMap<u64, Arc<AtomicBool>>,
+        workers: usize,
+    }
+    fn locked<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+        m.lock().unwrap_or_else(|e| e.into_inner())
+    }
+    let state = Mutex::new(State::default());
+    let max_workers = rayon::current_num_threads().max(1);
+    let plan_of = |st: &State| {
+        plan(grid, tolerance, &|v: f64| {
+            st.done.get(&v.to_bits()).map(|r| r.hunting)
+        })
+    };
+    fn worker<'s>(
+        s: &rayon::Scope<'s>,
+        state: &'s Mutex<State>,
+        plan_of: &'s (impl Fn(&State) -> Vec<f64> + Sync),
+        run: &'s (impl Fn(f64) -> HuntRun + Sync),
+        started: &'s (impl Fn() + Sync),
+        max_workers: usize,
+    ) {
+        loop {
+            // the first speed of the plan that is neither known nor going
+            let (v, flag) = {
+                let mut st = locked(state);
+                let plan = plan_of(&st);
+                let mut free = plan.iter().filter(|v| {
+                    !st.done.contains_key(&v.to_bits()) && !st.going.contains_key(&v.to_bits())
+                });
+                let Some(&v) = free.next() else {
+                    st.workers -= 1;
+                    return;
+                };
+                let more = free.next().is_some();
+                let flag = Arc::new(AtomicBool::new(false));
+                st.going.insert(v.to_bits(), Arc::clone(&flag));
+                if more && st.workers < max_workers {
+                    st.workers += 1;
+                    s.spawn(move |s| worker(s, state, plan_of, run, started, max_workers));
+                }
+                (v, flag)
+            };
+            started();
+            let r = crate::interrupt::run_cancellable(&flag, || run(v));
+            let mut st = locked(state);
+            st.going.remove(&v.to_bits());
+            // a run stopped because it left the plan is forgotten (it may be needed again, and then runs again)
+            if !flag.load(Ordering::SeqCst) {
+                st.done.insert(v.to_bits(), r);
+            }
+            let plan = plan_of(&st);
+            for (k, f) in &st.going {
+                if !plan.iter().any(|p| p.to_bits() == *k) {
+                    f.store(true, Ordering::SeqCst);
+                }
+            }
+        }
+    }
+    rayon::scope(|s| {
+        locked(&state).workers = 1;
+        worker(s, &state, &plan_of, run, started, max_workers);
+    });
+    let st = state.into_inner().unwrap_or_else(|e| e.into_inner());
+    // every speed of the plan is known now: the plan is the search's true path; its runs in the order the search
+    // one round after the other records them (a round's points up to its first hunting one)
+    plan_of(&st)
+        .iter()
+        .map(|v| {
+            st.done
+                .get(&v.to_bits())
+                .cloned()
+                .expect("a known speed of the plan")
+        })
+        .collect()
+}
+
 /// What a search found: its runs in the order they decide it, the speeds tried, and the final bracket (the lowest
 /// hunting speed and the highest stable one below it; None where the grid has none).
 struct Searched {
@@ -332,14 +398,69 @@ struct Searched {
 
 /// The search of [`nonlinear_critical_speed`] with the runs of `run` (the progress bar counts them as they start
 /// and `run` as they end): the grid up to its first hunting speed, then section-search rounds on the bracket to
-/// `tolerance`. With `lookahead`, each round runs the next one ahead of its outcome ([`round_with_lookahead`]);
-/// the runs and the result are the same either way.
+/// `tolerance`, one after the other. With `lookahead`, the runs are taken ahead of their outcomes
+/// ([`search_ahead`]); the runs and the result are the same either way.
 fn search(
     grid: &[f64],
     tolerance: f64,
     run: &(impl Fn(f64) -> HuntRun + Sync),
     progress: Option<&indicatif::ProgressBar>,
     lookahead: bool,
+) -> Searched {
+    if lookahead {
+        // the runs ahead of their outcomes; the bar grows when more runs start than it has room for
+        let count = std::sync::atomic::AtomicU64::new(0);
+        let started = || {
+            let n = count.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+            if let Some(p) = progress {
+                if n > p.length().unwrap_or(0) {
+                    p.inc_length(1);
+                }
+            }
+        };
+        let runs = search_ahead(grid, tolerance, run, &started);
+        if let Some(p) = progress {
+            p.set_length(p.position());
+        }
+        // the search one round after the other, reading the runs instead of running them: the same bookkeeping.
+        // A speed it starts that does not decide it (a grid speed above the first hunting one, taken before that
+        // one ended) reads as not run, and is left out as it would be
+        let by_speed: std::collections::HashMap<u64, &HuntRun> =
+            runs.iter().map(|r| (r.speed_m_s.to_bits(), r)).collect();
+        let read = |v: f64| match by_speed.get(&v.to_bits()) {
+            Some(r) => (*r).clone(),
+            None => HuntRun {
+                speed_m_s: v,
+                hunting: false,
+                amplitude_end_mm: f64::NAN,
+                amplitude_before_mm: f64::NAN,
+                freq_hz: f64::NAN,
+                wall_time_s: 0.0,
+                steps: 0,
+                error: Some("not run: it does not decide the search".into()),
+            },
+        };
+        let out = search_in_rounds(grid, tolerance, &read, None);
+        assert!(
+            out.runs.len() == runs.len()
+                && out
+                    .runs
+                    .iter()
+                    .zip(&runs)
+                    .all(|(a, b)| a.speed_m_s == b.speed_m_s),
+            "the search's runs are those run ahead"
+        );
+        return out;
+    }
+    search_in_rounds(grid, tolerance, run, progress)
+}
+
+/// The search one round after the other (see [`search`]).
+fn search_in_rounds(
+    grid: &[f64],
+    tolerance: f64,
+    run: &(impl Fn(f64) -> HuntRun + Sync),
+    progress: Option<&indicatif::ProgressBar>,
 ) -> Searched {
     let (mut runs, started) = grid_up_to_first_hunting(grid, run);
     // the grid's speeds above its first hunting one that were not started leave the progress bar
@@ -366,36 +487,23 @@ fn search(
         if let Some(mut l) = lo {
             // a fixed number of points per round (the bracket shrinks 3 times), so that the result is the same on
             // any number of cores (the grid's is)
-            let started = || {
-                if let Some(p) = progress {
-                    p.inc_length(1);
-                }
-            };
-            // the runs of the round ahead, done while this one's lowest point ran
-            let mut ahead: Option<Vec<HuntRun>> = None;
             while hi - l > tolerance {
                 // a tolerance below the floats' spacing: the bracket cannot shrink further
                 let Some(pts) = section_points(l, hi) else {
                     break;
                 };
                 // as the grid: the points above the first hunting one do not move the bracket
-                let rs = match ahead.take() {
-                    Some(rs) => {
-                        debug_assert!(rs.iter().zip(&pts).all(|(r, &v)| r.speed_m_s == v));
-                        rs
-                    }
-                    None => {
-                        // the next round if the lowest point hunts: the bracket (l, pts[0])
-                        let next = if lookahead && pts[0] - l > tolerance {
-                            section_points(l, pts[0]).unwrap_or_default()
-                        } else {
-                            Vec::new()
-                        };
-                        let (rs, next_rs) = round_with_lookahead(&pts, &next, run, &started);
-                        ahead = next_rs;
-                        rs
-                    }
-                };
+                if let Some(p) = progress {
+                    p.inc_length(pts.len() as u64);
+                }
+                let (rs, started) = grid_up_to_first_hunting(&pts, run);
+                if let Some(p) = progress {
+                    p.set_length(
+                        p.length()
+                            .unwrap_or(0)
+                            .saturating_sub((pts.len() - started) as u64),
+                    );
+                }
                 // the new bracket: the first hunting point and the stable point below it
                 let first = rs.iter().position(|r| r.hunting);
                 match first {
@@ -606,7 +714,8 @@ mod tests {
                 // hunting runs are the long ones, as in the wagon's searches
                 let us = if hunts(v) { 400 } else { 50 } + (v * 37.0) as u64 % 200;
                 std::thread::sleep(std::time::Duration::from_micros(us));
-                fake(v, hunts(v))
+                // a run stopped on the way gives the wrong verdict: it must not be read
+                fake(v, hunts(v) != crate::interrupt::cancelled())
             };
             let summary = |s: &Searched| {
                 (
