@@ -93,7 +93,7 @@ pub fn hunt_run(
     let (hunting, a_end, a_before, f) = judge(&hist, sc);
     if crate::interrupt::cancelled() {
         log::debug!(
-            "{} {}/{} at {speed:.3} m/s: stopped, a lower speed of the grid hunts",
+            "{} {}/{} at {speed:.3} m/s: stopped, it no longer decides the search",
             sc.case,
             pair.0,
             pair.1
@@ -198,18 +198,19 @@ pub fn grid_up_to_first_hunting(
 /// critical speed depend on the machine; on 2 cores, as here and in CI, the same.
 const SECTION_POINTS: usize = 2;
 
-/// The interior points of a section-search round in the bracket (`lo`, `hi`); None when the floats' spacing leaves
-/// no point strictly inside it (a tolerance below that spacing).
+/// The interior points of a section-search round in the bracket (`lo`, `hi`), ascending; None when the floats'
+/// spacing leaves no distinct points strictly inside it (a tolerance below that spacing).
 fn section_points(lo: f64, hi: f64) -> Option<Vec<f64>> {
     let n = SECTION_POINTS;
     let pts: Vec<f64> = (1..=n)
         .map(|i| lo + (hi - lo) * i as f64 / (n + 1) as f64)
         .collect();
-    if pts.iter().any(|&v| v <= lo || v >= hi) {
-        None
-    } else {
-        Some(pts)
-    }
+    let ends = [lo, hi];
+    let ordered = std::iter::once(&ends[0])
+        .chain(&pts)
+        .chain(std::iter::once(&ends[1]))
+        .collect::<Vec<_>>();
+    ordered.windows(2).all(|w| w[0] < w[1]).then_some(pts)
 }
 
 /// Result of a nonlinear critical-speed search for one friction pair.
@@ -357,7 +358,9 @@ fn search_ahead(
             let r = crate::interrupt::run_cancellable(&flag, || run(v));
             let mut st = locked(state);
             st.going.remove(&v.to_bits());
-            // a run stopped because it left the plan is forgotten (it may be needed again, and then runs again)
+            // a run stopped because it left the plan is forgotten: its verdict is that of a part of the run (the
+            // speed cannot come back into the plan, its bracket being decided against it, but if it did it would
+            // run again)
             if !flag.load(Ordering::SeqCst) {
                 st.done.insert(v.to_bits(), r);
             }
@@ -409,11 +412,13 @@ fn search(
 ) -> Searched {
     if lookahead {
         // the runs ahead of their outcomes; the bar grows when more runs start than it has room for
+        // (every run started, also one stopped on the way, ends and counts)
         let count = std::sync::atomic::AtomicU64::new(0);
+        let room = progress.and_then(|p| p.length()).unwrap_or(0);
         let started = || {
             let n = count.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
             if let Some(p) = progress {
-                if n > p.length().unwrap_or(0) {
+                if n > room {
                     p.inc_length(1);
                 }
             }
@@ -423,8 +428,9 @@ fn search(
             p.set_length(p.position());
         }
         // the search one round after the other, reading the runs instead of running them: the same bookkeeping.
-        // A speed it starts that does not decide it (a grid speed above the first hunting one, taken before that
-        // one ended) reads as not run, and is left out as it would be
+        // A speed it starts that does not decide it (a grid speed above the first hunting one, or a round's point
+        // above a hunting one, taken before that one ended) reads as not run, and is left out as it would be; the
+        // assertion below checks that no such placeholder is kept
         let by_speed: std::collections::HashMap<u64, &HuntRun> =
             runs.iter().map(|r| (r.speed_m_s.to_bits(), r)).collect();
         let read = |v: f64| match by_speed.get(&v.to_bits()) {
@@ -709,13 +715,22 @@ mod tests {
                 Box::new(|v| (30.5..31.0).contains(&v) || v >= 31.6),
             ),
         ];
+        let runs_started = AtomicUsize::new(0);
+        let runs_stopped = AtomicUsize::new(0);
         for (name, hunts) in &patterns {
             let run = |v: f64| {
-                // hunting runs are the long ones, as in the wagon's searches
+                // hunting runs are the long ones, as in the wagon's searches; a run looks at its stop flag as it
+                // goes, and one stopped on the way ends at once with the wrong verdict, which must not be read
                 let us = if hunts(v) { 400 } else { 50 } + (v * 37.0) as u64 % 200;
-                std::thread::sleep(std::time::Duration::from_micros(us));
-                // a run stopped on the way gives the wrong verdict: it must not be read
-                fake(v, hunts(v) != crate::interrupt::cancelled())
+                runs_started.fetch_add(1, Ordering::SeqCst);
+                for _ in 0..us / 10 {
+                    if crate::interrupt::cancelled() {
+                        runs_stopped.fetch_add(1, Ordering::SeqCst);
+                        return fake(v, !hunts(v));
+                    }
+                    std::thread::sleep(std::time::Duration::from_micros(10));
+                }
+                fake(v, hunts(v))
             };
             let summary = |s: &Searched| {
                 (
@@ -728,24 +743,55 @@ mod tests {
                     s.stable,
                 )
             };
-            let one_after_the_other = summary(&search(&grid, 0.25, &run, None, false));
-            for threads in [1, 2, 4] {
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .unwrap();
-                let ahead = pool.install(|| summary(&search(&grid, 0.25, &run, None, true)));
-                assert_eq!(ahead, one_after_the_other, "{name}, {threads} threads");
-            }
-            // the bracket itself: a hunting speed over a stable one, within the tolerance
-            let (_, _, hi, lo) = one_after_the_other;
-            if let (Some(hi), Some(lo)) = (hi, lo) {
+            // the tolerance of case 4.4, and none at all (rounds until the floats' spacing ends them)
+            for tol in [0.25, 0.0] {
+                let one_after_the_other = summary(&search(&grid, tol, &run, None, false));
+                for threads in [1, 2, 4] {
+                    let pool = rayon::ThreadPoolBuilder::new()
+                        .num_threads(threads)
+                        .build()
+                        .unwrap();
+                    let ahead = pool.install(|| summary(&search(&grid, tol, &run, None, true)));
+                    assert_eq!(
+                        ahead, one_after_the_other,
+                        "{name}, tolerance {tol}, {threads} threads"
+                    );
+                    // as the wagon's searches are called: several at once in one pool
+                    let nested: Vec<_> = pool.install(|| {
+                        use rayon::prelude::*;
+                        (0..3)
+                            .into_par_iter()
+                            .map(|_| summary(&search(&grid, tol, &run, None, true)))
+                            .collect()
+                    });
+                    assert!(
+                        nested.iter().all(|n| *n == one_after_the_other),
+                        "{name}, nested"
+                    );
+                }
+                // the bracket itself: a hunting speed over a stable one, within the tolerance
+                let (speeds, _, hi, lo) = one_after_the_other;
+                if let (Some(hi), Some(lo)) = (hi, lo) {
+                    assert!(
+                        hunts(hi) && !hunts(lo) && hi - lo <= tol.max(1e-12),
+                        "{name}: ({lo}, {hi})"
+                    );
+                }
+                // no speed twice
+                let mut seen: Vec<u64> = speeds.iter().map(|(v, _)| v.to_bits()).collect();
+                seen.sort_unstable();
                 assert!(
-                    hunts(hi) && !hunts(lo) && hi - lo <= 0.25,
-                    "{name}: ({lo}, {hi})"
+                    seen.windows(2).all(|w| w[0] != w[1]),
+                    "{name}: a speed run twice"
                 );
             }
         }
+        // the runs were taken ahead of their outcomes: some of them were stopped on the way
+        let (started, stopped) = (runs_started.into_inner(), runs_stopped.into_inner());
+        assert!(
+            stopped > 0 && stopped < started,
+            "{stopped} of {started} runs stopped"
+        );
     }
 
     /// The lowest hunting speed of the grid and every speed below it are returned, in order, and nothing else,
