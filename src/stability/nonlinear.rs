@@ -232,11 +232,16 @@ pub struct NonlinearCritical {
 /// The runs of the search in the order it needs them, as far as the outcomes `known` decide it, and beyond that on
 /// the guess that each run not yet known hunts, the outcome a search waits longest for (a hunting run goes flange
 /// to flange to its end). The grid is walked up to its first hunting speed; its lowest speed not yet known is
-/// guessed to hunt, and the section rounds in the bracket below it come before the grid speeds above it. A round's
-/// lowest point not yet known is guessed likewise: its other point, then the next round in the bracket below it.
-/// Every speed on the search's true path is in the list once the outcomes before it are known, so a run not in the
-/// list cannot decide the search.
-fn plan(grid: &[f64], tolerance: f64, known: &impl Fn(f64) -> Option<bool>) -> Vec<f64> {
+/// guessed to hunt, and the section rounds in the bracket below it are listed with the grid speeds above it:
+/// before them with `rounds_first`, else after them. A round's lowest point not yet known is guessed likewise: its
+/// other point, then the next round in the bracket below it. Every speed on the search's true path is in the list
+/// once the outcomes before it are known, so a run not in the list cannot decide the search.
+fn plan(
+    grid: &[f64],
+    tolerance: f64,
+    known: &impl Fn(f64) -> Option<bool>,
+    rounds_first: bool,
+) -> Vec<f64> {
     let mut out = Vec::new();
     // the section rounds in (lo, hi), their outcomes known or guessed
     let rounds = |out: &mut Vec<f64>, mut lo: f64, mut hi: f64| {
@@ -276,15 +281,24 @@ fn plan(grid: &[f64], tolerance: f64, known: &impl Fn(f64) -> Option<bool>) -> V
                 return out;
             }
             None => {
-                // guessed to hunt: the rounds below it first, then the grid above it
+                // guessed to hunt: the rounds below it and the grid above it, in the order asked for
+                let mut below = Vec::new();
                 if i > 0 {
-                    rounds(&mut out, grid[i - 1], g);
+                    rounds(&mut below, grid[i - 1], g);
                 }
+                let mut above = Vec::new();
                 for &h in &grid[i + 1..] {
-                    out.push(h);
+                    above.push(h);
                     if known(h) == Some(true) {
                         break;
                     }
+                }
+                if rounds_first {
+                    out.extend(below);
+                    out.extend(above);
+                } else {
+                    out.extend(above);
+                    out.extend(below);
                 }
                 return out;
             }
@@ -295,7 +309,11 @@ fn plan(grid: &[f64], tolerance: f64, known: &impl Fn(f64) -> Option<bool>) -> V
 
 /// The search of [`nonlinear_critical_speed`] run ahead of its outcomes: workers (as many as the thread pool has)
 /// take the first speed of [`plan`] not taken, and a run that drops out of the plan as outcomes come in is stopped
-/// at its next step ([`crate::interrupt::run_cancellable`]) and forgotten. A worker that finds nothing to take
+/// at its next step ([`crate::interrupt::run_cancellable`]) and forgotten. The grid's lowest running speed puts the
+/// rounds below it before the grid speeds above it once it has run longer than twice the median stable run so far:
+/// hunting runs go to their end and are the long ones (in case 4.4, 2.5-2.9 s against 0.2 s), while a grid of
+/// stable runs keeps both cores on its own speeds (with the rounds always first, a search in which nothing hunts
+/// took 1.55-1.65 times as long). The order decides only which runs go first, never the result. A worker that finds nothing to take
 /// leaves (its thread goes back to the pool, to the other searches); one that takes a speed while more are waiting
 /// calls another in. When every speed of the plan is known, the plan is the search's true path, and the runs are
 /// read from it as the search one round after the other reads them: the same runs and the same result on any
@@ -313,6 +331,9 @@ fn search_ahead(
     struct State {
         done: HashMap<u64, HuntRun>,
         going: HashMap<u64, Arc<AtomicBool>>,
+        /// when each run going started, and how long the stable runs done took (s)
+        started_at: HashMap<u64, std::time::Instant>,
+        stable_s: Vec<f64>,
         workers: usize,
     }
     fn locked<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -321,9 +342,22 @@ fn search_ahead(
     let state = Mutex::new(State::default());
     let max_workers = rayon::current_num_threads().max(1);
     let plan_of = |st: &State| {
-        plan(grid, tolerance, &|v: f64| {
-            st.done.get(&v.to_bits()).map(|r| r.hunting)
-        })
+        // the grid's lowest speed not yet known has gone longer than twice the median stable run: likely hunting
+        let lowest = grid.iter().find(|g| !st.done.contains_key(&g.to_bits()));
+        let rounds_first = match lowest.and_then(|g| st.started_at.get(&g.to_bits())) {
+            Some(t0) if !st.stable_s.is_empty() => {
+                let mut d = st.stable_s.clone();
+                d.sort_by(f64::total_cmp);
+                t0.elapsed().as_secs_f64() > 2.0 * d[d.len() / 2]
+            }
+            _ => false,
+        };
+        plan(
+            grid,
+            tolerance,
+            &|v: f64| st.done.get(&v.to_bits()).map(|r| r.hunting),
+            rounds_first,
+        )
     };
     fn worker<'s>(
         s: &rayon::Scope<'s>,
@@ -348,6 +382,7 @@ fn search_ahead(
                 let more = free.next().is_some();
                 let flag = Arc::new(AtomicBool::new(false));
                 st.going.insert(v.to_bits(), Arc::clone(&flag));
+                st.started_at.insert(v.to_bits(), std::time::Instant::now());
                 if more && st.workers < max_workers {
                     st.workers += 1;
                     s.spawn(move |s| worker(s, state, plan_of, run, started, max_workers));
@@ -358,10 +393,17 @@ fn search_ahead(
             let r = crate::interrupt::run_cancellable(&flag, || run(v));
             let mut st = locked(state);
             st.going.remove(&v.to_bits());
+            let took = st
+                .started_at
+                .remove(&v.to_bits())
+                .map_or(0.0, |t0| t0.elapsed().as_secs_f64());
             // a run stopped because it left the plan is forgotten: its verdict is that of a part of the run (the
             // speed cannot come back into the plan, its bracket being decided against it, but if it did it would
             // run again)
             if !flag.load(Ordering::SeqCst) {
+                if !r.hunting {
+                    st.stable_s.push(took);
+                }
                 st.done.insert(v.to_bits(), r);
             }
             let plan = plan_of(&st);
