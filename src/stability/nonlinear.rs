@@ -205,12 +205,8 @@ fn section_points(lo: f64, hi: f64) -> Option<Vec<f64>> {
     let pts: Vec<f64> = (1..=n)
         .map(|i| lo + (hi - lo) * i as f64 / (n + 1) as f64)
         .collect();
-    let ends = [lo, hi];
-    let ordered = std::iter::once(&ends[0])
-        .chain(&pts)
-        .chain(std::iter::once(&ends[1]))
-        .collect::<Vec<_>>();
-    ordered.windows(2).all(|w| w[0] < w[1]).then_some(pts)
+    let inside = lo < pts[0] && pts.windows(2).all(|w| w[0] < w[1]) && pts[n - 1] < hi;
+    inside.then_some(pts)
 }
 
 /// Result of a nonlinear critical-speed search for one friction pair.
@@ -330,9 +326,9 @@ fn search_ahead(
     #[derive(Default)]
     struct State {
         done: HashMap<u64, HuntRun>,
-        going: HashMap<u64, Arc<AtomicBool>>,
-        /// when each run going started, and how long the stable runs done took (s)
-        started_at: HashMap<u64, std::time::Instant>,
+        /// the runs going: their stop flags and when they started
+        going: HashMap<u64, (Arc<AtomicBool>, std::time::Instant)>,
+        /// how long the stable runs done took (s)
         stable_s: Vec<f64>,
         workers: usize,
     }
@@ -344,8 +340,8 @@ fn search_ahead(
     let plan_of = |st: &State| {
         // the grid's lowest speed not yet known has gone longer than twice the median stable run: likely hunting
         let lowest = grid.iter().find(|g| !st.done.contains_key(&g.to_bits()));
-        let rounds_first = match lowest.and_then(|g| st.started_at.get(&g.to_bits())) {
-            Some(t0) if !st.stable_s.is_empty() => {
+        let rounds_first = match lowest.and_then(|g| st.going.get(&g.to_bits())) {
+            Some((_, t0)) if !st.stable_s.is_empty() => {
                 let mut d = st.stable_s.clone();
                 d.sort_by(f64::total_cmp);
                 t0.elapsed().as_secs_f64() > 2.0 * d[d.len() / 2]
@@ -381,8 +377,8 @@ fn search_ahead(
                 };
                 let more = free.next().is_some();
                 let flag = Arc::new(AtomicBool::new(false));
-                st.going.insert(v.to_bits(), Arc::clone(&flag));
-                st.started_at.insert(v.to_bits(), std::time::Instant::now());
+                st.going
+                    .insert(v.to_bits(), (Arc::clone(&flag), std::time::Instant::now()));
                 if more && st.workers < max_workers {
                     st.workers += 1;
                     s.spawn(move |s| worker(s, state, plan_of, run, started, max_workers));
@@ -392,11 +388,10 @@ fn search_ahead(
             started();
             let r = crate::interrupt::run_cancellable(&flag, || run(v));
             let mut st = locked(state);
-            st.going.remove(&v.to_bits());
             let took = st
-                .started_at
+                .going
                 .remove(&v.to_bits())
-                .map_or(0.0, |t0| t0.elapsed().as_secs_f64());
+                .map_or(0.0, |(_, t0)| t0.elapsed().as_secs_f64());
             // a run stopped because it left the plan is forgotten: its verdict is that of a part of the run (the
             // speed cannot come back into the plan, its bracket being decided against it, but if it did it would
             // run again)
@@ -407,7 +402,7 @@ fn search_ahead(
                 st.done.insert(v.to_bits(), r);
             }
             let plan = plan_of(&st);
-            for (k, f) in &st.going {
+            for (k, (f, _)) in &st.going {
                 if !plan.iter().any(|p| p.to_bits() == *k) {
                     f.store(true, Ordering::SeqCst);
                 }
