@@ -342,14 +342,13 @@ impl Csr {
         }
     }
 
-    /// y = beta y + alpha M x
+    /// y += alpha M x
     #[inline]
-    fn gemv(&self, y: &mut DVector<f64>, alpha: f64, x: &DVector<f64>, beta: f64) {
+    fn gemv_add(&self, y: &mut DVector<f64>, alpha: f64, x: &DVector<f64>) {
         let x = x.as_slice();
         for (yi, w) in y.as_mut_slice().iter_mut().zip(self.start.windows(2)) {
             let (a, e) = (w[0], w[1]);
-            let acc = sparse_dot(&self.val[a..e], &self.col[a..e], x);
-            *yi = beta * *yi + alpha * acc;
+            *yi += alpha * sparse_dot(&self.val[a..e], &self.col[a..e], x);
         }
     }
 }
@@ -385,11 +384,11 @@ impl SmallLu {
             piv: vec![0; n],
             singular: false,
             l_start: Vec::with_capacity(n + 1),
-            l_col: Vec::with_capacity(n * n / 2),
-            l_val: Vec::with_capacity(n * n / 2),
+            l_col: vec![0; n * n],
+            l_val: vec![0.0; n * n],
             u_start: Vec::with_capacity(n + 1),
-            u_col: Vec::with_capacity(n * n / 2),
-            u_val: Vec::with_capacity(n * n / 2),
+            u_col: vec![0; n * n],
+            u_val: vec![0.0; n * n],
             u_diag: vec![0.0; n],
         }
     }
@@ -439,38 +438,40 @@ impl SmallLu {
         self.collect_factors();
     }
 
-    /// The factors' non-zero entries by rows, for the solves (buffers kept: no allocation after the first
-    /// factorisation): L strictly below the diagonal, U above it, in ascending columns.
+    /// The factors' non-zero entries by rows, for the solves (buffers of a whole matrix's size, kept: no allocation):
+    /// L strictly below the diagonal, U above it, in ascending columns. Every entry is written and the count moves
+    /// on only past a non-zero one: the factors' zeros are scattered, and a branch on each entry mispredicts.
     fn collect_factors(&mut self) {
         let n = self.n;
         self.l_start.clear();
-        self.l_col.clear();
-        self.l_val.clear();
         self.u_start.clear();
-        self.u_col.clear();
-        self.u_val.clear();
         self.l_start.push(0);
         self.u_start.push(0);
+        let (mut nl, mut nu) = (0, 0);
         for i in 0..n {
             let row = &self.a[i * n..i * n + n];
-            for (j, &v) in row.iter().enumerate() {
-                if v != 0.0 && j < i {
-                    self.l_col.push(j);
-                    self.l_val.push(v);
-                } else if v != 0.0 && j > i {
-                    self.u_col.push(j);
-                    self.u_val.push(v);
-                }
+            for (j, &v) in row[..i].iter().enumerate() {
+                self.l_col[nl] = j;
+                self.l_val[nl] = v;
+                nl += usize::from(v != 0.0);
             }
-            self.l_start.push(self.l_col.len());
+            for (j, &v) in row.iter().enumerate().skip(i + 1) {
+                self.u_col[nu] = j;
+                self.u_val[nu] = v;
+                nu += usize::from(v != 0.0);
+            }
+            self.l_start.push(nl);
             self.u_diag[i] = row[i];
-            self.u_start.push(self.u_col.len());
+            self.u_start.push(nu);
         }
     }
 
     /// The share of non-zero entries in the factors (L and U together), 0..1.
     pub fn density(&self) -> f64 {
-        (self.l_col.len() + self.u_col.len() + self.n) as f64 / (self.n * self.n) as f64
+        (self.l_start.last().copied().unwrap_or(0)
+            + self.u_start.last().copied().unwrap_or(0)
+            + self.n) as f64
+            / (self.n * self.n) as f64
     }
 
     /// Solves A x = b in place; false (b unchanged in part) when A is singular.
@@ -535,8 +536,6 @@ pub struct ReducedLu {
     rq: DVector<f64>,
     bv: DVector<f64>,
     bz: DVector<f64>,
-    arq: DVector<f64>,
-    drq: DVector<f64>,
     y: DVector<f64>,
     pv: Vec<f64>,
 }
@@ -602,8 +601,6 @@ impl ReducedLu {
             rq: DVector::zeros(nq),
             bv: DVector::zeros(nq),
             bz: DVector::zeros(nz),
-            arq: DVector::zeros(nq),
-            drq: DVector::zeros(nz),
             y: DVector::zeros(nz),
             pv: vec![0.0; nq],
         };
@@ -766,10 +763,8 @@ impl ReducedLu {
         self.rq.copy_from_slice(&r[..nq]);
         self.bv.copy_from_slice(&r[nq..2 * nq]);
         self.bz.copy_from_slice(&r[2 * nq..]);
-        self.a.gemv(&mut self.arq, 1.0, &self.rq, 0.0);
-        self.d.gemv(&mut self.drq, 1.0, &self.rq, 0.0);
-        self.bv.axpy(gh, &self.arq, 1.0);
-        self.bz.axpy(gh, &self.drq, 1.0);
+        self.a.gemv_add(&mut self.bv, gh, &self.rq);
+        self.d.gemv_add(&mut self.bz, gh, &self.rq);
         // y = R_zz^-1 b_z; b_v - R_vz y; S x_v = that; x_z = y - Z x_v
         for bl in &self.blocks {
             for a in 0..bl.n {
