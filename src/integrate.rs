@@ -357,7 +357,8 @@ impl Csr {
 /// factorisations (no allocation), row by row so that the updates run over contiguous memory, skipping the rows
 /// whose multiplier is zero (the wagon's Schur complement is sparse: bodies couple to their neighbours only).
 /// Measured against nalgebra's `LU` on the wagon's 66 x 66 matrices (callgrind, 60 m of case 4.2): a quarter of
-/// the instructions for the factorisation and half for the solves.
+/// the instructions for the factorisation and half for the solves. [`SmallLu::factorise_blocks`] gives the same
+/// factors over the blocks that can be non-zero (the wagon's bodies), in about two thirds of the time.
 #[derive(Debug, Clone)]
 pub struct SmallLu {
     n: usize,
@@ -374,6 +375,18 @@ pub struct SmallLu {
     u_col: Vec<usize>,
     u_val: Vec<f64>,
     u_diag: Vec<f64>,
+    /// [`SmallLu::factorise_blocks`]: per block row, the column blocks right of the diagonal whose entries can be
+    /// non-zero in the factors (with fill), and per block column the row blocks below it; `nb + 1` offsets each
+    u_blocks: Vec<usize>,
+    u_blocks_start: Vec<usize>,
+    l_blocks: Vec<usize>,
+    l_blocks_start: Vec<usize>,
+    /// per block row, the column blocks left of the diagonal in the factors
+    l_row_blocks: Vec<usize>,
+    l_row_blocks_start: Vec<usize>,
+    /// the block pattern, `nb x nb`, and the or-ed bits it is read from
+    block_nz: Vec<bool>,
+    block_bits: Vec<u64>,
 }
 
 impl SmallLu {
@@ -390,6 +403,14 @@ impl SmallLu {
             u_col: vec![0; n * n],
             u_val: vec![0.0; n * n],
             u_diag: vec![0.0; n],
+            u_blocks: Vec::with_capacity(n * n),
+            u_blocks_start: Vec::with_capacity(n + 1),
+            l_blocks: Vec::with_capacity(n * n),
+            l_blocks_start: Vec::with_capacity(n + 1),
+            l_row_blocks: Vec::with_capacity(n * n),
+            l_row_blocks_start: Vec::with_capacity(n + 1),
+            block_nz: Vec::with_capacity(n * n),
+            block_bits: Vec::with_capacity(n * n),
         }
     }
 
@@ -435,35 +456,240 @@ impl SmallLu {
                 }
             }
         }
-        self.collect_factors();
+        self.collect_factors(None);
+    }
+
+    /// Factorises the matrix in place as [`SmallLu::factorise`] does, bit for bit, over its blocks of `B x B`
+    /// (`B` divides n) that can be non-zero: the blocks of the matrix that hold a non-zero entry, and the fill they
+    /// make in the factors ([`SmallLu::block_pattern`]). Elsewhere the dense loop only subtracts `l * 0` from zeros.
+    /// Block column by block column: its panel (the diagonal block and the blocks below it) pivot by pivot, then the
+    /// diagonal block's rows right of it (forward substitution), then the blocks below and right of it (the Schur
+    /// update). Every entry takes the dense loop's updates in the same order, each rounded alone, so the factors are
+    /// the same; the rows that pivoting exchanges carry their multipliers, whose updates wait for the substitution.
+    /// False, with the matrix left half factorised, when partial pivoting would take a row of another block (a
+    /// larger entry below the pivot's block in its column): fill the matrix again and call [`SmallLu::factorise`].
+    /// The wagon's Schur complement couples each body with its neighbours only.
+    pub fn factorise_blocks<const B: usize>(&mut self) -> bool {
+        let n = self.n;
+        assert!(
+            B > 0 && n.is_multiple_of(B),
+            "blocks of {B} in a matrix of {n}"
+        );
+        let nb = n / B;
+        self.block_pattern(B);
+        self.singular = false;
+        let a = &mut self.a;
+        for kb in 0..nb {
+            let kr = kb * B;
+            let below = &self.l_blocks[self.l_blocks_start[kb]..self.l_blocks_start[kb + 1]];
+            let right = &self.u_blocks[self.u_blocks_start[kb]..self.u_blocks_start[kb + 1]];
+            // the panel, pivot by pivot
+            for kk in 0..B {
+                let k = kr + kk;
+                let mut p = k;
+                let mut best = a[k * n + k].abs();
+                for i in k + 1..kr + B {
+                    let v = a[i * n + k].abs();
+                    if v > best {
+                        best = v;
+                        p = i;
+                    }
+                }
+                for &ib in below {
+                    if (ib * B..(ib + 1) * B).any(|i| a[i * n + k].abs() > best) {
+                        return false;
+                    }
+                }
+                self.piv[k] = p;
+                if p != k {
+                    let (top, bottom) = a.split_at_mut(p * n);
+                    top[k * n..k * n + n].swap_with_slice(&mut bottom[..n]);
+                }
+                let d = a[k * n + k];
+                if d == 0.0 || !d.is_finite() {
+                    self.singular = true;
+                    return true;
+                }
+                let inv = 1.0 / d;
+                let mut uk = [0.0; B];
+                uk.copy_from_slice(&a[k * n + kr..k * n + kr + B]);
+                let rows_below = below.iter().flat_map(|&ib| ib * B..(ib + 1) * B);
+                for i in (k + 1..kr + B).chain(rows_below) {
+                    let row: &mut [f64; B] =
+                        (&mut a[i * n + kr..i * n + kr + B]).try_into().unwrap();
+                    let l = row[kk] * inv;
+                    row[kk] = l;
+                    if l != 0.0 {
+                        for j in kk + 1..B {
+                            row[j] -= l * uk[j];
+                        }
+                    }
+                }
+            }
+            // the diagonal block's rows in the blocks right of it
+            for &jb in right {
+                for kk in 0..B {
+                    let mut uk = [0.0; B];
+                    uk.copy_from_slice(&a[(kr + kk) * n + jb * B..(kr + kk) * n + (jb + 1) * B]);
+                    for i in kr + kk + 1..kr + B {
+                        let l = a[i * n + kr + kk];
+                        if l != 0.0 {
+                            let row: &mut [f64; B] = (&mut a[i * n + jb * B..i * n + (jb + 1) * B])
+                                .try_into()
+                                .unwrap();
+                            for c in 0..B {
+                                row[c] -= l * uk[c];
+                            }
+                        }
+                    }
+                }
+            }
+            // the blocks below and right of it
+            for kk in 0..B {
+                let k = kr + kk;
+                for &jb in right {
+                    let mut uk = [0.0; B];
+                    uk.copy_from_slice(&a[k * n + jb * B..k * n + (jb + 1) * B]);
+                    for i in below.iter().flat_map(|&ib| ib * B..(ib + 1) * B) {
+                        let l = a[i * n + k];
+                        if l != 0.0 {
+                            let row: &mut [f64; B] = (&mut a[i * n + jb * B..i * n + (jb + 1) * B])
+                                .try_into()
+                                .unwrap();
+                            for c in 0..B {
+                                row[c] -= l * uk[c];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        self.collect_factors(Some(B));
+        true
+    }
+
+    /// The blocks of `bs x bs` that can be non-zero in the factors: those of the matrix with a non-zero entry, and
+    /// the fill of the block elimination (block (i, j) once blocks (i, k) and (k, j) are, for k < i, j); as lists
+    /// of the column blocks right of each diagonal block and of the row blocks below it, ascending.
+    #[inline(never)]
+    fn block_pattern(&mut self, bs: usize) {
+        let n = self.n;
+        let nb = n / bs;
+        // per block, the bits of its entries but the sign, or-ed: zero only if every entry is +0 or -0
+        self.block_bits.clear();
+        self.block_bits.resize(nb * nb, 0);
+        for (i, row) in self.a.chunks_exact(n).enumerate() {
+            let bits = &mut self.block_bits[(i / bs) * nb..(i / bs + 1) * nb];
+            for (b, seg) in bits.iter_mut().zip(row.chunks_exact(bs)) {
+                *b |= seg.iter().fold(0u64, |acc, v| acc | (v.to_bits() << 1));
+            }
+        }
+        self.block_nz.clear();
+        self.block_nz
+            .extend(self.block_bits.iter().map(|&b| b != 0));
+        for kb in 0..nb {
+            for ib in kb + 1..nb {
+                if self.block_nz[ib * nb + kb] {
+                    for jb in kb + 1..nb {
+                        if self.block_nz[kb * nb + jb] {
+                            self.block_nz[ib * nb + jb] = true;
+                        }
+                    }
+                }
+            }
+        }
+        self.u_blocks.clear();
+        self.u_blocks_start.clear();
+        self.l_blocks.clear();
+        self.l_blocks_start.clear();
+        self.l_row_blocks.clear();
+        self.l_row_blocks_start.clear();
+        self.u_blocks_start.push(0);
+        self.l_blocks_start.push(0);
+        self.l_row_blocks_start.push(0);
+        for kb in 0..nb {
+            self.u_blocks
+                .extend((kb + 1..nb).filter(|&jb| self.block_nz[kb * nb + jb]));
+            self.l_blocks
+                .extend((kb + 1..nb).filter(|&ib| self.block_nz[ib * nb + kb]));
+            self.l_row_blocks
+                .extend((0..kb).filter(|&jb| self.block_nz[kb * nb + jb]));
+            self.u_blocks_start.push(self.u_blocks.len());
+            self.l_blocks_start.push(self.l_blocks.len());
+            self.l_row_blocks_start.push(self.l_row_blocks.len());
+        }
     }
 
     /// The factors' non-zero entries by rows, for the solves (buffers of a whole matrix's size, kept: no allocation):
-    /// L strictly below the diagonal, U above it, in ascending columns. Every entry is written and the count moves
-    /// on only past a non-zero one: the factors' zeros are scattered, and a branch on each entry mispredicts.
-    fn collect_factors(&mut self) {
+    /// L strictly below the diagonal, U above it, in ascending columns; with `blocks`, read only in the blocks of
+    /// [`SmallLu::block_pattern`] (the others hold zeros). Every entry read is written and the count moves on only
+    /// past a non-zero one: the factors' zeros are scattered, and a branch on each entry mispredicts.
+    #[inline(never)]
+    fn collect_factors(&mut self, blocks: Option<usize>) {
+        /// Row `row`'s entries in `cols` into `col`/`val` from position `m`.
+        fn take(
+            row: &[f64],
+            cols: std::ops::Range<usize>,
+            col: &mut [usize],
+            val: &mut [f64],
+            m: &mut usize,
+        ) {
+            for j in cols {
+                let v = row[j];
+                col[*m] = j;
+                val[*m] = v;
+                *m += usize::from(v != 0.0);
+            }
+        }
         let n = self.n;
-        self.l_start.clear();
-        self.u_start.clear();
-        self.l_start.push(0);
-        self.u_start.push(0);
+        let SmallLu {
+            a,
+            l_start,
+            l_col,
+            l_val,
+            u_start,
+            u_col,
+            u_val,
+            u_diag,
+            u_blocks,
+            u_blocks_start,
+            l_row_blocks,
+            l_row_blocks_start,
+            ..
+        } = self;
+        l_start.clear();
+        u_start.clear();
+        l_start.push(0);
+        u_start.push(0);
         let (mut nl, mut nu) = (0, 0);
         for i in 0..n {
-            let row = &self.a[i * n..i * n + n];
-            for (j, &v) in row[..i].iter().enumerate() {
-                self.l_col[nl] = j;
-                self.l_val[nl] = v;
-                nl += usize::from(v != 0.0);
+            let row = &a[i * n..i * n + n];
+            match blocks {
+                None => {
+                    take(row, 0..i, l_col, l_val, &mut nl);
+                    take(row, i + 1..n, u_col, u_val, &mut nu);
+                }
+                Some(bs) => {
+                    let ib = i / bs;
+                    for &jb in &l_row_blocks[l_row_blocks_start[ib]..l_row_blocks_start[ib + 1]] {
+                        take(row, jb * bs..(jb + 1) * bs, l_col, l_val, &mut nl);
+                    }
+                    take(row, ib * bs..i, l_col, l_val, &mut nl);
+                    take(row, i + 1..(ib + 1) * bs, u_col, u_val, &mut nu);
+                    for &jb in &u_blocks[u_blocks_start[ib]..u_blocks_start[ib + 1]] {
+                        take(row, jb * bs..(jb + 1) * bs, u_col, u_val, &mut nu);
+                    }
+                }
             }
-            for (j, &v) in row.iter().enumerate().skip(i + 1) {
-                self.u_col[nu] = j;
-                self.u_val[nu] = v;
-                nu += usize::from(v != 0.0);
-            }
-            self.l_start.push(nl);
-            self.u_diag[i] = row[i];
-            self.u_start.push(nu);
+            l_start.push(nl);
+            u_diag[i] = row[i];
+            u_start.push(nu);
         }
+    }
+
+    /// Whether the last factorisation exchanged rows.
+    pub fn pivots_exchanged(&self) -> bool {
+        self.piv.iter().enumerate().any(|(k, &p)| p != k)
     }
 
     /// The share of non-zero entries in the factors (L and U together), 0..1.
@@ -704,7 +930,11 @@ impl ReducedLu {
             self.take_jacobian(jac);
         }
         self.assemble(gh);
-        self.lu.factorise();
+        // over the bodies' 6 x 6 blocks; where partial pivoting exchanges rows of two bodies, the dense loop
+        if !self.lu.factorise_blocks::<6>() {
+            self.assemble(gh);
+            self.lu.factorise();
+        }
         self.gh = gh;
         log::trace!("Schur complement factors: density {:.3}", self.lu.density());
     }

@@ -603,6 +603,103 @@ fn the_small_lu_solves_and_pivots() {
     assert!(!lu.solve_mut(&mut [1.0, 1.0]));
 }
 
+/// The block-structured factorisation gives the dense one's factors bit for bit (the solves of both are compared
+/// bit for bit, and against nalgebra's), on random matrices of the wagon's block pattern (11 bodies of 6
+/// coordinates: wheelsets, side frames, bolsters, car body, in the elimination order); some have small diagonal
+/// entries, so that pivoting exchanges rows within a block, and some need a row of another block: there it declines
+/// (false), and the dense factorisation is the one used.
+#[test]
+fn the_block_lu_is_the_dense_lu_bit_for_bit() {
+    use threepiece::integrate::SmallLu;
+    let pattern = [
+        "X...XX.....",
+        ".X..XX.....",
+        "..X...XX...",
+        "...X..XX...",
+        "XX..XX..X..",
+        "XX..XX..X..",
+        "..XX..XX.X.",
+        "..XX..XX.X.",
+        "....XX..X.X",
+        "......XX.XX",
+        "........XXX",
+    ];
+    let n = 66;
+    let mut seed = 7u64;
+    let mut rnd = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mut declined, mut exchanged_within) = (0, 0);
+    for case in 0..300 {
+        // the diagonal dominant (no exchange), dominant but for an entry whose block has a larger one below it in
+        // its column (an exchange within the block), or small (exchanges across blocks)
+        let diag = [3.0, 3.0, 0.05][case % 3];
+        let mut m = vec![0.0; n * n];
+        for (ib, row) in pattern.iter().enumerate() {
+            for (jb, c) in row.chars().enumerate() {
+                if c == 'X' {
+                    for i in 0..6 {
+                        for j in 0..6 {
+                            if rnd() < 0.7 {
+                                m[(6 * ib + i) * n + 6 * jb + j] = rnd() - 0.5;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        for i in 0..n {
+            m[i * n + i] += diag * (1.0 + rnd());
+        }
+        if case % 3 == 1 {
+            for b in 0..11 {
+                let k = 6 * b + (case / 3 + b) % 5;
+                // row k, exchanged with row k + 1, keeps a dominant entry for the next pivot
+                m[k * n + k] = 0.01;
+                m[k * n + k + 1] = 4.0;
+                m[(k + 1) * n + k] = 5.0;
+            }
+        }
+        let mut dense = SmallLu::new(n);
+        dense.matrix_mut().copy_from_slice(&m);
+        dense.factorise();
+        let mut blocks = SmallLu::new(n);
+        blocks.matrix_mut().copy_from_slice(&m);
+        if !blocks.factorise_blocks::<6>() {
+            declined += 1;
+            continue;
+        }
+        assert_eq!(blocks.density(), dense.density(), "case {case}");
+        if blocks.pivots_exchanged() {
+            exchanged_within += 1;
+        }
+        let b: Vec<f64> = (0..n).map(|_| rnd() - 0.5).collect();
+        let (mut x1, mut x2) = (b.clone(), b.clone());
+        assert!(dense.solve_mut(&mut x1) && blocks.solve_mut(&mut x2));
+        assert!(
+            x1.iter().zip(&x2).all(|(a, b)| a.to_bits() == b.to_bits()),
+            "case {case}: the solutions differ"
+        );
+        let mm = DMatrix::from_row_slice(n, n, &m);
+        let want = mm.lu().solve(&DVector::from_vec(b)).unwrap();
+        let err = x2
+            .iter()
+            .zip(want.iter())
+            .fold(0.0f64, |e, (a, b)| e.max((a - b).abs()));
+        assert!(
+            err < 1e-9 * want.amax(),
+            "case {case}: {err:e} from nalgebra's"
+        );
+    }
+    assert!(
+        (50..=100).contains(&declined) && exchanged_within >= 50,
+        "declined {declined}, exchanged within blocks {exchanged_within} of 300"
+    );
+}
+
 /// A cancellation flag (`interrupt::run_cancellable`) stops an integration on its thread at the next step, as a
 /// signal would, keeping the state reached; the same integration on another thread, or without the flag set,
 /// runs to the end.
