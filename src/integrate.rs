@@ -511,8 +511,7 @@ impl SmallLu {
                     return true;
                 }
                 let inv = 1.0 / d;
-                let mut uk = [0.0; B];
-                uk.copy_from_slice(&a[k * n + kr..k * n + kr + B]);
+                let uk = segment::<B>(a, n, k, kr);
                 let rows_below = below.iter().flat_map(|&ib| ib * B..(ib + 1) * B);
                 for i in (k + 1..kr + B).chain(rows_below) {
                     let row: &mut [f64; B] =
@@ -529,18 +528,9 @@ impl SmallLu {
             // the diagonal block's rows in the blocks right of it
             for &jb in right {
                 for kk in 0..B {
-                    let mut uk = [0.0; B];
-                    uk.copy_from_slice(&a[(kr + kk) * n + jb * B..(kr + kk) * n + (jb + 1) * B]);
+                    let uk = segment::<B>(a, n, kr + kk, jb * B);
                     for i in kr + kk + 1..kr + B {
-                        let l = a[i * n + kr + kk];
-                        if l != 0.0 {
-                            let row: &mut [f64; B] = (&mut a[i * n + jb * B..i * n + (jb + 1) * B])
-                                .try_into()
-                                .unwrap();
-                            for c in 0..B {
-                                row[c] -= l * uk[c];
-                            }
-                        }
+                        row_update(a, n, i, kr + kk, jb * B, &uk);
                     }
                 }
             }
@@ -548,18 +538,9 @@ impl SmallLu {
             for kk in 0..B {
                 let k = kr + kk;
                 for &jb in right {
-                    let mut uk = [0.0; B];
-                    uk.copy_from_slice(&a[k * n + jb * B..k * n + (jb + 1) * B]);
+                    let uk = segment::<B>(a, n, k, jb * B);
                     for i in below.iter().flat_map(|&ib| ib * B..(ib + 1) * B) {
-                        let l = a[i * n + k];
-                        if l != 0.0 {
-                            let row: &mut [f64; B] = (&mut a[i * n + jb * B..i * n + (jb + 1) * B])
-                                .try_into()
-                                .unwrap();
-                            for c in 0..B {
-                                row[c] -= l * uk[c];
-                            }
-                        }
+                        row_update(a, n, i, k, jb * B, &uk);
                     }
                 }
             }
@@ -720,6 +701,34 @@ impl SmallLu {
             b[i] = (b[i] - s) / self.u_diag[i];
         }
         true
+    }
+}
+
+/// The `B` entries of row `r` of the row-major `n`-column matrix `a` from column `c0`.
+#[inline]
+fn segment<const B: usize>(a: &[f64], n: usize, r: usize, c0: usize) -> [f64; B] {
+    let mut out = [0.0; B];
+    out.copy_from_slice(&a[r * n + c0..r * n + c0 + B]);
+    out
+}
+
+/// Row `i` of the row-major `n`-column matrix `a` less `l u` in its `B` columns from `c0`, `l` being its entry in
+/// column `lc`: one update of the LU's elimination, skipped where `l` is zero as the dense loop skips it.
+#[inline]
+fn row_update<const B: usize>(
+    a: &mut [f64],
+    n: usize,
+    i: usize,
+    lc: usize,
+    c0: usize,
+    u: &[f64; B],
+) {
+    let l = a[i * n + lc];
+    if l != 0.0 {
+        let row: &mut [f64; B] = (&mut a[i * n + c0..i * n + c0 + B]).try_into().unwrap();
+        for (x, &v) in row.iter_mut().zip(u) {
+            *x -= l * v;
+        }
     }
 }
 
