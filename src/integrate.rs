@@ -467,8 +467,10 @@ impl SmallLu {
     /// update). Every entry takes the dense loop's updates in the same order, each rounded alone, so the factors are
     /// the same; the rows that pivoting exchanges carry their multipliers, whose updates wait for the substitution.
     /// False, with the matrix left half factorised, when partial pivoting would take a row of another block (a
-    /// larger entry below the pivot's block in its column): fill the matrix again and call [`SmallLu::factorise`].
-    /// The wagon's Schur complement couples each body with its neighbours only.
+    /// larger entry below the pivot's block in its column), or when a pivot's reciprocal or a multiplier is not
+    /// finite (the dense loop then spreads NaN over the whole row, outside the blocks too, and calls the matrix
+    /// singular): fill the matrix again and call [`SmallLu::factorise`]. The wagon's Schur complement couples each
+    /// body with its neighbours only.
     pub fn factorise_blocks<const B: usize>(&mut self) -> bool {
         let n = self.n;
         assert!(
@@ -511,12 +513,18 @@ impl SmallLu {
                     return true;
                 }
                 let inv = 1.0 / d;
+                if !inv.is_finite() {
+                    return false;
+                }
                 let uk = segment::<B>(a, n, k, kr);
                 let rows_below = below.iter().flat_map(|&ib| ib * B..(ib + 1) * B);
                 for i in (k + 1..kr + B).chain(rows_below) {
                     let row: &mut [f64; B] =
                         (&mut a[i * n + kr..i * n + kr + B]).try_into().unwrap();
                     let l = row[kk] * inv;
+                    if !l.is_finite() {
+                        return false;
+                    }
                     row[kk] = l;
                     if l != 0.0 {
                         for j in kk + 1..B {

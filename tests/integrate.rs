@@ -698,6 +698,34 @@ fn the_block_lu_is_the_dense_lu_bit_for_bit() {
         (50..=100).contains(&declined) && exchanged_within >= 50,
         "declined {declined}, exchanged within blocks {exchanged_within} of 300"
     );
+    // where the dense loop spreads NaN over a whole row and calls the matrix singular, the blocks decline (a
+    // second reading found both): a NaN below a pivot whose block has no entry above it, and a subnormal pivot,
+    // whose reciprocal is infinite
+    let n = 12;
+    let identity = |n: usize| {
+        let mut m = vec![0.0; n * n];
+        (0..n).for_each(|i| m[i * n + i] = 1.0);
+        m
+    };
+    let mut nan_below = identity(n);
+    nan_below[6 * n] = f64::NAN;
+    let mut subnormal = identity(n);
+    subnormal[5 * n + 5] = 1e-310;
+    for (name, m) in [("NaN below", nan_below), ("subnormal pivot", subnormal)] {
+        let mut dense = SmallLu::new(n);
+        dense.matrix_mut().copy_from_slice(&m);
+        dense.factorise();
+        assert!(
+            !dense.solve_mut(&mut [1.0; 12]),
+            "{name}: the dense LU calls it singular"
+        );
+        let mut blocks = SmallLu::new(n);
+        blocks.matrix_mut().copy_from_slice(&m);
+        assert!(
+            !blocks.factorise_blocks::<6>(),
+            "{name}: the blocks decline"
+        );
+    }
 }
 
 /// A cancellation flag (`interrupt::run_cancellable`) stops an integration on its thread at the next step, as a
