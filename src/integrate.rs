@@ -384,8 +384,8 @@ pub struct SmallLu {
     /// per block row, the column blocks left of the diagonal in the factors
     l_row_blocks: Vec<usize>,
     l_row_blocks_start: Vec<usize>,
-    /// the block pattern, `nb x nb`, and the or-ed bits it is read from
-    block_nz: Vec<bool>,
+    /// the block pattern, `nb x nb`: per block, its entries' bits but the sign, or-ed, and 1 for fill (zero: the
+    /// block stays zero)
     block_bits: Vec<u64>,
 }
 
@@ -409,7 +409,6 @@ impl SmallLu {
             l_blocks_start: Vec::with_capacity(n + 1),
             l_row_blocks: Vec::with_capacity(n * n),
             l_row_blocks_start: Vec::with_capacity(n + 1),
-            block_nz: Vec::with_capacity(n * n),
             block_bits: Vec::with_capacity(n * n),
         }
     }
@@ -424,20 +423,8 @@ impl SmallLu {
         let n = self.n;
         self.singular = false;
         for k in 0..n {
-            let mut p = k;
-            let mut best = self.a[k * n + k].abs();
-            for i in k + 1..n {
-                let v = self.a[i * n + k].abs();
-                if v > best {
-                    best = v;
-                    p = i;
-                }
-            }
-            self.piv[k] = p;
-            if p != k {
-                let (top, bottom) = self.a.split_at_mut(p * n);
-                top[k * n..k * n + n].swap_with_slice(&mut bottom[..n]);
-            }
+            let (p, _) = pivot_row(&self.a, n, k, n);
+            exchange(&mut self.a, &mut self.piv, n, k, p);
             let d = self.a[k * n + k];
             if d == 0.0 || !d.is_finite() {
                 self.singular = true;
@@ -488,25 +475,13 @@ impl SmallLu {
             // the panel, pivot by pivot
             for kk in 0..B {
                 let k = kr + kk;
-                let mut p = k;
-                let mut best = a[k * n + k].abs();
-                for i in k + 1..kr + B {
-                    let v = a[i * n + k].abs();
-                    if v > best {
-                        best = v;
-                        p = i;
-                    }
-                }
+                let (p, best) = pivot_row(a, n, k, kr + B);
                 for &ib in below {
                     if (ib * B..(ib + 1) * B).any(|i| a[i * n + k].abs() > best) {
                         return false;
                     }
                 }
-                self.piv[k] = p;
-                if p != k {
-                    let (top, bottom) = a.split_at_mut(p * n);
-                    top[k * n..k * n + n].swap_with_slice(&mut bottom[..n]);
-                }
+                exchange(a, &mut self.piv, n, k, p);
                 let d = a[k * n + k];
                 if d == 0.0 || !d.is_finite() {
                     self.singular = true;
@@ -560,7 +535,6 @@ impl SmallLu {
     /// The blocks of `bs x bs` that can be non-zero in the factors: those of the matrix with a non-zero entry, and
     /// the fill of the block elimination (block (i, j) once blocks (i, k) and (k, j) are, for k < i, j); as lists
     /// of the column blocks right of each diagonal block and of the row blocks below it, ascending.
-    #[inline(never)]
     fn block_pattern(&mut self, bs: usize) {
         let n = self.n;
         let nb = n / bs;
@@ -573,15 +547,14 @@ impl SmallLu {
                 *b |= seg.iter().fold(0u64, |acc, v| acc | (v.to_bits() << 1));
             }
         }
-        self.block_nz.clear();
-        self.block_nz
-            .extend(self.block_bits.iter().map(|&b| b != 0));
+        // the fill: a block's bits made non-zero once the blocks it is updated from are
+        let nz = &mut self.block_bits;
         for kb in 0..nb {
             for ib in kb + 1..nb {
-                if self.block_nz[ib * nb + kb] {
+                if nz[ib * nb + kb] != 0 {
                     for jb in kb + 1..nb {
-                        if self.block_nz[kb * nb + jb] {
-                            self.block_nz[ib * nb + jb] = true;
+                        if nz[kb * nb + jb] != 0 {
+                            nz[ib * nb + jb] |= 1;
                         }
                     }
                 }
@@ -598,11 +571,11 @@ impl SmallLu {
         self.l_row_blocks_start.push(0);
         for kb in 0..nb {
             self.u_blocks
-                .extend((kb + 1..nb).filter(|&jb| self.block_nz[kb * nb + jb]));
+                .extend((kb + 1..nb).filter(|&jb| self.block_bits[kb * nb + jb] != 0));
             self.l_blocks
-                .extend((kb + 1..nb).filter(|&ib| self.block_nz[ib * nb + kb]));
+                .extend((kb + 1..nb).filter(|&ib| self.block_bits[ib * nb + kb] != 0));
             self.l_row_blocks
-                .extend((0..kb).filter(|&jb| self.block_nz[kb * nb + jb]));
+                .extend((0..kb).filter(|&jb| self.block_bits[kb * nb + jb] != 0));
             self.u_blocks_start.push(self.u_blocks.len());
             self.l_blocks_start.push(self.l_blocks.len());
             self.l_row_blocks_start.push(self.l_row_blocks.len());
@@ -613,7 +586,6 @@ impl SmallLu {
     /// L strictly below the diagonal, U above it, in ascending columns; with `blocks`, read only in the blocks of
     /// [`SmallLu::block_pattern`] (the others hold zeros). Every entry read is written and the count moves on only
     /// past a non-zero one: the factors' zeros are scattered, and a branch on each entry mispredicts.
-    #[inline(never)]
     fn collect_factors(&mut self, blocks: Option<usize>) {
         /// Row `row`'s entries in `cols` into `col`/`val` from position `m`.
         fn take(
@@ -709,6 +681,32 @@ impl SmallLu {
             b[i] = (b[i] - s) / self.u_diag[i];
         }
         true
+    }
+}
+
+/// Partial pivoting at step `k` of the row-major `n`-column matrix `a` over its rows `k..end`: the first of them with
+/// the largest magnitude in column `k`, and that magnitude.
+#[inline]
+fn pivot_row(a: &[f64], n: usize, k: usize, end: usize) -> (usize, f64) {
+    let mut p = k;
+    let mut best = a[k * n + k].abs();
+    for i in k + 1..end {
+        let v = a[i * n + k].abs();
+        if v > best {
+            best = v;
+            p = i;
+        }
+    }
+    (p, best)
+}
+
+/// Records pivot row `p` of step `k` in `piv` and exchanges rows `k` and `p` (`p >= k`) of `a`.
+#[inline]
+fn exchange(a: &mut [f64], piv: &mut [usize], n: usize, k: usize, p: usize) {
+    piv[k] = p;
+    if p != k {
+        let (top, bottom) = a.split_at_mut(p * n);
+        top[k * n..k * n + n].swap_with_slice(&mut bottom[..n]);
     }
 }
 
