@@ -304,7 +304,7 @@ fn candidates(lists: Option<&[Vec<usize>]>, i: usize) -> &[usize] {
 /// A dense matrix's nonzeros by rows, for the mat-vec products of every solve (the blocks of J are sparse).
 struct Csr {
     start: Vec<usize>,
-    col: Vec<usize>,
+    col: Vec<u32>,
     val: Vec<f64>,
 }
 
@@ -325,7 +325,7 @@ impl Csr {
             for &j in cols(i) {
                 let v = f(i, j);
                 if v != 0.0 {
-                    self.col.push(j);
+                    self.col.push(j as u32);
                     self.val.push(v);
                 }
             }
@@ -333,11 +333,19 @@ impl Csr {
         }
     }
 
+    /// The positions `(i, j)` of the stored entries.
+    fn entries(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        self.start
+            .windows(2)
+            .enumerate()
+            .flat_map(move |(i, w)| self.col[w[0]..w[1]].iter().map(move |&j| (i, j as usize)))
+    }
+
     /// Calls `f(i, j, value)` for every stored entry.
     fn for_each(&self, mut f: impl FnMut(usize, usize, f64)) {
         for i in 0..self.start.len().saturating_sub(1) {
             for k in self.start[i]..self.start[i + 1] {
-                f(i, self.col[k], self.val[k]);
+                f(i, self.col[k] as usize, self.val[k]);
             }
         }
     }
@@ -369,12 +377,14 @@ pub struct SmallLu {
     singular: bool,
     /// the factors' non-zero entries by rows, for the solves: L strictly below the diagonal, U above it
     l_start: Vec<usize>,
-    l_col: Vec<usize>,
+    l_col: Vec<u32>,
     l_val: Vec<f64>,
     u_start: Vec<usize>,
-    u_col: Vec<usize>,
+    u_col: Vec<u32>,
     u_val: Vec<f64>,
     u_diag: Vec<f64>,
+    /// the row order of the factors: row k of L U is row `perm[k]` of the matrix (the exchanges of `piv` composed)
+    perm: Vec<usize>,
     /// [`SmallLu::factorise_blocks`]: per block row, the column blocks right of the diagonal whose entries can be
     /// non-zero in the factors (with fill), and per block column the row blocks below it; `nb + 1` offsets each
     u_blocks: Vec<usize>,
@@ -403,6 +413,7 @@ impl SmallLu {
             u_col: vec![0; n * n],
             u_val: vec![0.0; n * n],
             u_diag: vec![0.0; n],
+            perm: (0..n).collect(),
             u_blocks: Vec::with_capacity(n * n),
             u_blocks_start: Vec::with_capacity(n + 1),
             l_blocks: Vec::with_capacity(n * n),
@@ -459,13 +470,21 @@ impl SmallLu {
     /// singular): fill the matrix again and call [`SmallLu::factorise`]. The wagon's Schur complement couples each
     /// body with its neighbours only.
     pub fn factorise_blocks<const B: usize>(&mut self) -> bool {
+        self.block_pattern(B);
+        self.factorise_in_block_pattern::<B>()
+    }
+
+    /// [`SmallLu::factorise_blocks`] over the block pattern of the last [`SmallLu::set_block_pattern`] (of blocks
+    /// of `B`), which must hold every block with a non-zero entry of the matrix: the same factors bit for bit, and
+    /// false where that one declines. A pattern kept for several matrices of the same structure saves reading each
+    /// one's entries for it.
+    pub fn factorise_in_block_pattern<const B: usize>(&mut self) -> bool {
         let n = self.n;
         assert!(
-            B > 0 && n.is_multiple_of(B),
-            "blocks of {B} in a matrix of {n}"
+            B > 0 && n.is_multiple_of(B) && self.block_bits.len() == (n / B) * (n / B),
+            "blocks of {B} in a matrix of {n}, their pattern set"
         );
         let nb = n / B;
-        self.block_pattern(B);
         self.singular = false;
         let a = &mut self.a;
         for kb in 0..nb {
@@ -547,6 +566,33 @@ impl SmallLu {
                 *b |= seg.iter().fold(0u64, |acc, v| acc | (v.to_bits() << 1));
             }
         }
+        self.block_fill(bs);
+    }
+
+    /// The block pattern of [`SmallLu::factorise_in_block_pattern`] (blocks of `bs`) from the entries `(i, j)` that
+    /// can be non-zero in the matrices to factorise (a superset of each one's non-zero entries).
+    pub fn set_block_pattern(
+        &mut self,
+        bs: usize,
+        entries: impl IntoIterator<Item = (usize, usize)>,
+    ) {
+        let n = self.n;
+        assert!(
+            bs > 0 && n.is_multiple_of(bs),
+            "blocks of {bs} in a matrix of {n}"
+        );
+        let nb = n / bs;
+        self.block_bits.clear();
+        self.block_bits.resize(nb * nb, 0);
+        for (i, j) in entries {
+            self.block_bits[(i / bs) * nb + j / bs] = 1;
+        }
+        self.block_fill(bs);
+    }
+
+    /// The fill of the block pattern in `block_bits` and its lists.
+    fn block_fill(&mut self, bs: usize) {
+        let nb = self.n / bs;
         // the fill: a block's bits made non-zero once the blocks it is updated from are
         let nz = &mut self.block_bits;
         for kb in 0..nb {
@@ -591,13 +637,13 @@ impl SmallLu {
         fn take(
             row: &[f64],
             cols: std::ops::Range<usize>,
-            col: &mut [usize],
+            col: &mut [u32],
             val: &mut [f64],
             m: &mut usize,
         ) {
             for j in cols {
                 let v = row[j];
-                col[*m] = j;
+                col[*m] = j as u32;
                 val[*m] = v;
                 *m += usize::from(v != 0.0);
             }
@@ -612,12 +658,22 @@ impl SmallLu {
             u_col,
             u_val,
             u_diag,
+            perm,
+            piv,
             u_blocks,
             u_blocks_start,
             l_row_blocks,
             l_row_blocks_start,
             ..
         } = self;
+        // the exchanges applied in turn to the identity: b[perm[k]] is what `b.swap(k, piv[k])` for k = 0, 1, ...
+        // leaves in b[k]
+        for (k, p) in perm.iter_mut().enumerate() {
+            *p = k;
+        }
+        for (k, &p) in piv.iter().enumerate() {
+            perm.swap(k, p);
+        }
         l_start.clear();
         u_start.clear();
         l_start.push(0);
@@ -666,10 +722,25 @@ impl SmallLu {
         if self.singular {
             return false;
         }
-        let n = self.n;
-        for k in 0..n {
+        for k in 0..self.n {
             b.swap(k, self.piv[k]);
         }
+        self.solve_in_row_order(b)
+    }
+
+    /// The row order of the factors ([`SmallLu::solve_in_row_order`]): entry k is the row of the matrix that is row
+    /// k of L U.
+    pub fn row_order(&self) -> &[usize] {
+        &self.perm
+    }
+
+    /// Solves A x = b in place for a right-hand side already in the factors' row order (`b[k]` the entry of row
+    /// `row_order()[k]`): the same as [`SmallLu::solve_mut`] without its exchanges. False when A is singular.
+    pub fn solve_in_row_order(&self, b: &mut [f64]) -> bool {
+        if self.singular {
+            return false;
+        }
+        let n = self.n;
         for i in 1..n {
             let (a, e) = (self.l_start[i], self.l_start[i + 1]);
             let s = sparse_dot(&self.l_val[a..e], &self.l_col[a..e], b);
@@ -741,16 +812,16 @@ fn row_update<const B: usize>(
 /// The dot product of a sparse row (`val` at columns `col`) with `x`, with four partial sums (the additions of one
 /// sum wait for each other; four run side by side).
 #[inline]
-fn sparse_dot(val: &[f64], col: &[usize], x: &[f64]) -> f64 {
+fn sparse_dot(val: &[f64], col: &[u32], x: &[f64]) -> f64 {
     let mut acc = [0.0f64; 4];
     let (v4, c4) = (val.chunks_exact(4), col.chunks_exact(4));
     let (rv, rc) = (v4.remainder(), c4.remainder());
     for (v, c) in v4.zip(c4) {
         for k in 0..4 {
-            acc[k] += v[k] * x[c[k]];
+            acc[k] += v[k] * x[c[k] as usize];
         }
     }
-    let tail: f64 = rv.iter().zip(rc).map(|(v, &c)| v * x[c]).sum();
+    let tail: f64 = rv.iter().zip(rc).map(|(v, &c)| v * x[c as usize]).sum();
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
@@ -779,11 +850,14 @@ pub struct ReducedLu {
     bz: DVector<f64>,
     y: DVector<f64>,
     pv: Vec<f64>,
+    /// for the solves: entry k of a right-hand side in the factors' row order is entry `gather[k]` of b_v
+    gather: Vec<usize>,
 }
 
 /// The position of each coordinate in the Schur complement's elimination order: the bodies of the wagon couple as
 /// a tree (car body - bolsters - side frames - wheelsets), so the leaves go first, the car body last: eliminating
-/// the car body first (the order of q) would couple every body with every other in the factors.
+/// the car body first (the order of q) would couple every body with every other in the factors. It reverses the
+/// order of the bodies, so it is its own inverse (checked below).
 const ELIMINATION: [usize; N_DOF] = {
     let mut p = [0; N_DOF];
     let nb = N_DOF / 6;
@@ -793,6 +867,13 @@ const ELIMINATION: [usize; N_DOF] = {
         i += 1;
     }
     p
+};
+const _: () = {
+    let mut i = 0;
+    while i < N_DOF {
+        assert!(ELIMINATION[ELIMINATION[i]] == i);
+        i += 1;
+    }
 };
 
 /// One friction element's states in [`ReducedLu`]: offset and count in z, its block F of dF_z/dz, the velocity
@@ -844,6 +925,7 @@ impl ReducedLu {
             bz: DVector::zeros(nz),
             y: DVector::zeros(nz),
             pv: vec![0.0; nq],
+            gather: vec![0; nq],
         };
         r.refactorise(jac, gh, true);
         r
@@ -900,6 +982,7 @@ impl ReducedLu {
         {
             let cand = candidates(p.map(|p| &p.blocks[..]), k);
             let z = 2 * nq + o;
+            debug_assert!(n == 2 || n == 3, "friction blocks of 2 or 3 states");
             bl.o = o;
             bl.n = n;
             bl.f = nalgebra::Matrix3::zeros();
@@ -937,6 +1020,20 @@ impl ReducedLu {
             }
         }
         self.pattern = pattern;
+        // where the Schur complement can be non-zero for any gh, in the elimination order: the identity, A, B, and
+        // each block's rows of C against its columns of D and E
+        let blocks = self.blocks.iter().flat_map(|bl| {
+            bl.rows
+                .iter()
+                .flat_map(move |&i| bl.cols.iter().map(move |&j| (i, j)))
+        });
+        let entries = (0..nq)
+            .map(|i| (i, i))
+            .chain(self.a.entries())
+            .chain(self.b.entries())
+            .chain(blocks);
+        self.lu
+            .set_block_pattern(6, entries.map(|(i, j)| (ELIMINATION[i], ELIMINATION[j])));
     }
 
     /// Factorises W for `gh`, taking the Jacobian's structure anew when it changed.
@@ -946,9 +1043,13 @@ impl ReducedLu {
         }
         self.assemble(gh);
         // over the bodies' 6 x 6 blocks; where partial pivoting exchanges rows of two bodies, the dense loop
-        if !self.lu.factorise_blocks::<6>() {
+        if !self.lu.factorise_in_block_pattern::<6>() {
             self.assemble(gh);
             self.lu.factorise();
+        }
+        // the Schur complement's row r is b_v's entry ELIMINATION[r] (ELIMINATION is its own inverse)
+        for (g, &r) in self.gather.iter_mut().zip(self.lu.row_order()) {
+            *g = ELIMINATION[r];
         }
         self.gh = gh;
         log::trace!("Schur complement factors: density {:.3}", self.lu.density());
@@ -968,35 +1069,9 @@ impl ReducedLu {
         self.b.for_each(|i, j, v| s[at(i, j)] -= gh * v);
         self.a.for_each(|i, j, v| s[at(i, j)] -= gh2 * v);
         for bl in &mut self.blocks {
-            // R_zz^-1, padded to 3 x 3 with the identity
-            let mut m = nalgebra::Matrix3::<f64>::identity();
-            for a in 0..bl.n {
-                for b in 0..bl.n {
-                    m[(a, b)] -= gh * bl.f[(a, b)];
-                }
-            }
-            bl.zinv = m
-                .try_inverse()
-                .unwrap_or_else(|| nalgebra::Matrix3::from_element(f64::NAN));
-            // Z = R_zz^-1 R_zv on the block's columns, R_zv = -gh E - gh^2 D
-            bl.z.clear();
-            for (e, d) in bl.e.iter().zip(&bl.dd) {
-                let mut r = [0.0; 3];
-                for a in 0..bl.n {
-                    r[a] = -gh * e[a] - gh2 * d[a];
-                }
-                let mut z = [0.0; 3];
-                for a in 0..bl.n {
-                    z[a] = (0..bl.n).map(|c| bl.zinv[(a, c)] * r[c]).sum();
-                }
-                bl.z.push(z);
-            }
-            // S = R_vv - R_vz Z with R_vz = -gh C
-            for (&i, c) in bl.rows.iter().zip(&bl.c) {
-                for (&j, z) in bl.cols.iter().zip(&bl.z) {
-                    let cz: f64 = (0..bl.n).map(|a| c[a] * z[a]).sum();
-                    s[at(i, j)] += gh * cz;
-                }
+            match bl.n {
+                2 => bl.schur_terms::<2>(gh, s),
+                _ => bl.schur_terms::<3>(gh, s),
             }
         }
     }
@@ -1011,38 +1086,105 @@ impl ReducedLu {
         self.a.gemv_add(&mut self.bv, gh, &self.rq);
         self.d.gemv_add(&mut self.bz, gh, &self.rq);
         // y = R_zz^-1 b_z; b_v - R_vz y; S x_v = that; x_z = y - Z x_v
+        let (bv, y) = (self.bv.as_mut_slice(), self.y.as_mut_slice());
         for bl in &self.blocks {
-            for a in 0..bl.n {
-                self.y[bl.o + a] = (0..bl.n).map(|c| bl.zinv[(a, c)] * self.bz[bl.o + c]).sum();
-            }
-            for (&i, c) in bl.rows.iter().zip(&bl.c) {
-                let cy: f64 = (0..bl.n).map(|a| c[a] * self.y[bl.o + a]).sum();
-                self.bv[i] += gh * cy;
+            match bl.n {
+                2 => bl.reduce::<2>(gh, self.bz.as_slice(), y, bv),
+                _ => bl.reduce::<3>(gh, self.bz.as_slice(), y, bv),
             }
         }
-        for i in 0..nq {
-            self.pv[ELIMINATION[i]] = self.bv[i];
+        // in the factors' row order
+        for (p, &g) in self.pv.iter_mut().zip(&self.gather) {
+            *p = bv[g];
         }
-        let solved = self.lu.solve_mut(&mut self.pv);
-        for i in 0..nq {
-            self.bv[i] = self.pv[ELIMINATION[i]];
+        let solved = self.lu.solve_in_row_order(&mut self.pv);
+        for (i, b) in bv.iter_mut().enumerate() {
+            *b = self.pv[ELIMINATION[i]];
         }
         if solved {
             for bl in &self.blocks {
-                for (&j, z) in bl.cols.iter().zip(&bl.z) {
-                    for a in 0..bl.n {
-                        self.y[bl.o + a] -= z[a] * self.bv[j];
-                    }
+                match bl.n {
+                    2 => bl.back_substitute::<2>(bv, y),
+                    _ => bl.back_substitute::<3>(bv, y),
                 }
             }
             for i in 0..nq {
-                k[nq + i] = self.bv[i];
-                k[i] = r[i] + gh * self.bv[i];
+                k[nq + i] = bv[i];
+                k[i] = r[i] + gh * bv[i];
             }
-            k[2 * nq..].copy_from_slice(self.y.as_slice());
+            k[2 * nq..].copy_from_slice(y);
         } else {
             k.iter_mut().for_each(|v| *v = f64::NAN);
         }
+    }
+}
+
+impl Block {
+    /// For the factorised `gh` (`N` = the block's size): `R_zz^-1` (padded to 3 x 3 with the identity), `Z` on the
+    /// block's columns, and the block's term `- R_vz Z` added into the Schur complement `s` (row-major, in the
+    /// elimination order).
+    fn schur_terms<const N: usize>(&mut self, gh: f64, s: &mut [f64]) {
+        let nq = N_DOF;
+        let gh2 = gh * gh;
+        let mut m = nalgebra::Matrix3::<f64>::identity();
+        for a in 0..N {
+            for b in 0..N {
+                m[(a, b)] -= gh * self.f[(a, b)];
+            }
+        }
+        self.zinv = m
+            .try_inverse()
+            .unwrap_or_else(|| nalgebra::Matrix3::from_element(f64::NAN));
+        // Z = R_zz^-1 R_zv on the block's columns, R_zv = -gh E - gh^2 D
+        self.z.clear();
+        for (e, d) in self.e.iter().zip(&self.dd) {
+            let mut r = [0.0; N];
+            for a in 0..N {
+                r[a] = -gh * e[a] - gh2 * d[a];
+            }
+            let mut z = [0.0; 3];
+            for (a, za) in z.iter_mut().enumerate().take(N) {
+                *za = (0..N).map(|c| self.zinv[(a, c)] * r[c]).sum();
+            }
+            self.z.push(z);
+        }
+        // S = R_vv - R_vz Z with R_vz = -gh C
+        for (&i, c) in self.rows.iter().zip(&self.c) {
+            let row = &mut s[ELIMINATION[i] * nq..ELIMINATION[i] * nq + nq];
+            for (&j, z) in self.cols.iter().zip(&self.z) {
+                let cz: f64 = (0..N).map(|a| c[a] * z[a]).sum();
+                row[ELIMINATION[j]] += gh * cz;
+            }
+        }
+    }
+
+    /// The block's part of the reduction of a right-hand side: `y = R_zz^-1 b_z` on its states, and `- R_vz y`
+    /// added into `b_v`.
+    fn reduce<const N: usize>(&self, gh: f64, bz: &[f64], y: &mut [f64], bv: &mut [f64]) {
+        let o = self.o;
+        let mut yb = [0.0; N];
+        for (a, ya) in yb.iter_mut().enumerate() {
+            *ya = (0..N).map(|c| self.zinv[(a, c)] * bz[o + c]).sum();
+        }
+        y[o..o + N].copy_from_slice(&yb);
+        for (&i, c) in self.rows.iter().zip(&self.c) {
+            let cy: f64 = (0..N).map(|a| c[a] * yb[a]).sum();
+            bv[i] += gh * cy;
+        }
+    }
+
+    /// The block's states of the solution: `x_z = y - Z x_v`.
+    fn back_substitute<const N: usize>(&self, xv: &[f64], y: &mut [f64]) {
+        let o = self.o;
+        let mut yb = [0.0; N];
+        yb.copy_from_slice(&y[o..o + N]);
+        for (&j, z) in self.cols.iter().zip(&self.z) {
+            let v = xv[j];
+            for a in 0..N {
+                yb[a] -= z[a] * v;
+            }
+        }
+        y[o..o + N].copy_from_slice(&yb);
     }
 }
 

@@ -236,6 +236,24 @@ struct Workspace {
     contact_t: f64,
     contact_x: [f64; N_X],
     contact_valid: bool,
+    /// the inputs (q, qd, the track) at which `e`, `e_dot` and `g` were last evaluated, when they are current for
+    /// the model (the setters of the generated terms drop them): [`System::element_kinematics`] there is a lookup
+    kin_at: Option<KinematicsInputs>,
+}
+
+/// The inputs of the element kinematics ([`Workspace::kin_at`]).
+struct KinematicsInputs {
+    q: [f64; N_DOF],
+    qd: [f64; N_DOF],
+    track: TrackInputs,
+}
+
+impl KinematicsInputs {
+    /// Whether these are (q, qd, ti) bit for bit (a signed zero or a NaN payload may change the outputs' bits).
+    fn are(&self, q: &[f64; N_DOF], qd: &[f64; N_DOF], ti: &TrackInputs) -> bool {
+        let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        same(&self.q, q) && same(&self.qd, qd) && same(&self.track.0, &ti.0)
+    }
 }
 
 /// Adds one element's part of the Jacobian from its local derivatives `ej`: `-M^-1 G_f' dF` in the qd rows (forces
@@ -627,6 +645,7 @@ impl System {
                 contact_t: f64::NAN,
                 contact_x: [0.0; N_X],
                 contact_valid: false,
+                kin_at: None,
             },
             observed: Observed::default(),
         };
@@ -724,6 +743,7 @@ impl System {
     pub fn set_param_tangent(&mut self, dp: Option<&[f64; N_PARAMS]>) {
         self.wagon.set_param_tangent(dp);
         self.ws.contact_valid = false;
+        self.ws.kin_at = None;
     }
 
     fn contact_table_at(&self, y: f64) -> Result<(f64, f64), TableError> {
@@ -785,14 +805,29 @@ impl System {
     /// values; returns whether it is used) or the parametric code ([`Wagon::set_fixed`]).
     pub fn set_fixed_model(&mut self, on: bool) -> bool {
         self.ws.contact_valid = false;
+        self.ws.kin_at = None;
         self.wagon.set_fixed(on)
     }
 
-    /// The element kinematics e, e_dot and their Jacobian G at (q, qd) into the workspace.
+    /// The element kinematics e, e_dot and their Jacobian G at (q, qd) into the workspace, unless they are there
+    /// (the last right-hand side's, which the integrator's Jacobian and time derivative take at its point).
     fn element_kinematics(&mut self, q: &[f64; N_DOF], qd: &[f64; N_DOF], ti: &TrackInputs) {
+        if self.ws.kin_at.as_ref().is_some_and(|k| k.are(q, qd, ti)) {
+            return;
+        }
         self.wagon
             .elements(q, qd, ti, &mut self.ws.e, &mut self.ws.e_dot);
         self.wagon.elements_jac(q, ti, &mut self.ws.g);
+        self.kinematics_evaluated_at(q, qd, ti);
+    }
+
+    /// Records the inputs of the element kinematics just written into the workspace.
+    fn kinematics_evaluated_at(&mut self, q: &[f64; N_DOF], qd: &[f64; N_DOF], ti: &TrackInputs) {
+        self.ws.kin_at = Some(KinematicsInputs {
+            q: *q,
+            qd: *qd,
+            track: *ti,
+        });
     }
 
     /// `ft = dF/dt` by a forward difference over `d` when only the rails under the wheelsets move between `t` and
@@ -1138,8 +1173,17 @@ impl System {
         let (q, qd) = positions_and_velocities(x);
         let ti = self.track_inputs(t);
         let speed = self.speed_at(t);
-        self.wagon.forces(q, qd, &ti, speed, &mut self.ws.f);
-        self.element_kinematics(q, qd, &ti);
+        self.wagon.forces_elements(
+            q,
+            qd,
+            &ti,
+            speed,
+            &mut self.ws.f,
+            &mut self.ws.e,
+            &mut self.ws.e_dot,
+            &mut self.ws.g,
+        );
+        self.kinematics_evaluated_at(q, qd, &ti);
         let mut gen = self.ws.f;
         if let Some(r) = &self.ramp {
             if speed > r.final_speed {

@@ -118,6 +118,23 @@ fn mass_diagonal(p: &[f64; N_PARAMS]) -> [f64; N_DOF] {
     mass_diag
 }
 
+/// `forces_elements` writes G over `elements_jac`'s pattern (the same expression, so the same sparsity).
+const _: () = {
+    use gen::elements_jac as a;
+    use gen::forces_elements as b;
+    assert!(a::DE_DQ_NNZ == b::DE_DQ_NNZ && a::DE_DQ_NROW == b::DE_DQ_NROW);
+    let mut j = 0;
+    while j < a::DE_DQ_COLIND.len() {
+        assert!(a::DE_DQ_COLIND[j] == b::DE_DQ_COLIND[j]);
+        j += 1;
+    }
+    let mut k = 0;
+    while k < a::DE_DQ_NNZ {
+        assert!(a::DE_DQ_ROW[k] == b::DE_DQ_ROW[k]);
+        k += 1;
+    }
+};
+
 /// The wagon model with one parameter set, ready to evaluate.
 pub struct Wagon {
     p: Box<[f64; N_PARAMS]>,
@@ -126,6 +143,7 @@ pub struct Wagon {
     w_forces_jac: Box<[f64; gen::forces_jac::N_WORK]>,
     w_elements: Box<[f64; gen::elements::N_WORK]>,
     w_elements_jac: Box<[f64; gen::elements_jac::N_WORK]>,
+    w_forces_elements: Box<[f64; gen::forces_elements::N_WORK]>,
     w_energy: Box<[f64; gen::energy::N_WORK]>,
     params: Params,
     /// the fixed-model build (`generated/src/wagon/fixed_loaded`, the parameters folded into constants) is used
@@ -154,6 +172,7 @@ impl Wagon {
             w_forces_jac: Box::new([0.0; gen::forces_jac::N_WORK]),
             w_elements: Box::new([0.0; gen::elements::N_WORK]),
             w_elements_jac: Box::new([0.0; gen::elements_jac::N_WORK]),
+            w_forces_elements: Box::new([0.0; gen::forces_elements::N_WORK]),
             w_energy: Box::new([0.0; gen::energy::N_WORK]),
             params: params.clone(),
             fixed: fixed_allowed() && gen::fixed_loaded::matches(&params.values),
@@ -480,6 +499,61 @@ impl Wagon {
             for (x, y) in g.values.iter_mut().zip(&d.values) {
                 *x += y;
             }
+        }
+    }
+
+    /// [`Wagon::forces`], [`Wagon::elements`] and [`Wagon::elements_jac`] at once, the same values bit for bit:
+    /// one generated function over the same expressions, whose common subexpressions (the bodies' sines and
+    /// cosines, rotations, attachment points) it evaluates once. With a parameter tangent set, the three.
+    #[allow(clippy::too_many_arguments)] // the state, the track, and the four outputs of one evaluation
+    pub fn forces_elements(
+        &mut self,
+        q: &[f64; N_DOF],
+        qd: &[f64; N_DOF],
+        track: &TrackInputs,
+        speed: f64,
+        f: &mut [f64; N_DOF],
+        e: &mut [f64; N_ELEMENTS],
+        e_dot: &mut [f64; N_ELEMENTS],
+        g: &mut Sparse,
+    ) {
+        if self.tangent.is_some() {
+            self.forces(q, qd, track, speed, f);
+            self.elements(q, qd, track, e, e_dot);
+            self.elements_jac(q, track, g);
+            return;
+        }
+        use gen::forces_elements as j;
+        let a: &mut [f64; j::DE_DQ_NNZ] = g
+            .values
+            .as_mut_slice()
+            .try_into()
+            .expect("pattern of de/dq");
+        if self.fixed {
+            gen::fixed_loaded::forces_elements::eval(
+                q,
+                qd,
+                &track.0,
+                &[speed],
+                f,
+                e,
+                e_dot,
+                a,
+                &mut self.w_forces_elements,
+            );
+        } else {
+            j::eval(
+                q,
+                qd,
+                &track.0,
+                &[speed],
+                &self.p,
+                f,
+                e,
+                e_dot,
+                a,
+                &mut self.w_forces_elements,
+            );
         }
     }
 

@@ -93,3 +93,69 @@ fn call_rejects_wrong_sizes() {
     let err = f.call(&[&[1.0; 2]], &mut [&mut out], &mut []).unwrap_err();
     assert_eq!(err.argument, "p");
 }
+
+/// `forces_elements`, the right-hand side's combined function, gives what `forces`, `elements` and `elements_jac`
+/// give, bit for bit (the same expressions evaluated once for all three), in the parametric and the fixed-model
+/// build, at random states of the loaded wagon; the simulations take the one and the Jacobian the others.
+#[test]
+fn forces_elements_is_forces_elements_and_elements_jac_bit_for_bit() {
+    use threepiece_generated::wagon::{self as w, fixed_loaded as fx};
+    let mut seed = 11u64;
+    let mut rnd = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    let bits = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+    let p = fx::P;
+    for point in 0..10 {
+        let q: [f64; 66] = std::array::from_fn(|_| 0.01 * rnd());
+        let qd: [f64; 66] = std::array::from_fn(|_| 0.5 * rnd());
+        let track: [f64; 44] = std::array::from_fn(|i| [2e-3, 0.05, 1e-3, 1e-4][i % 4] * rnd());
+        let speed = [20.0 + 10.0 * rnd()];
+        let (mut f, mut e, mut ed, mut g) = ([0.0; 66], [0.0; 148], [0.0; 148], [0.0; 854]);
+        w::forces_elements::eval(
+            &q,
+            &qd,
+            &track,
+            &speed,
+            &p,
+            &mut f,
+            &mut e,
+            &mut ed,
+            &mut g,
+            &mut [],
+        );
+        let (mut f1, mut e1, mut ed1, mut g1) = ([0.0; 66], [0.0; 148], [0.0; 148], [0.0; 854]);
+        w::forces::eval(&q, &qd, &track, &speed, &p, &mut f1, &mut []);
+        w::elements::eval(&q, &qd, &track, &p, &mut e1, &mut ed1, &mut []);
+        w::elements_jac::eval(&q, &track, &p, &mut g1, &mut []);
+        assert!(
+            bits(&f, &f1) && bits(&e, &e1) && bits(&ed, &ed1) && bits(&g, &g1),
+            "point {point}: the parametric functions differ"
+        );
+        assert!(
+            f.iter().chain(&g).any(|&v| v != 0.0),
+            "point {point}: all zero"
+        );
+        fx::forces_elements::eval(
+            &q,
+            &qd,
+            &track,
+            &speed,
+            &mut f,
+            &mut e,
+            &mut ed,
+            &mut g,
+            &mut [],
+        );
+        fx::forces::eval(&q, &qd, &track, &speed, &mut f1, &mut []);
+        fx::elements::eval(&q, &qd, &track, &mut e1, &mut ed1, &mut []);
+        fx::elements_jac::eval(&q, &track, &mut g1, &mut []);
+        assert!(
+            bits(&f, &f1) && bits(&e, &e1) && bits(&ed, &ed1) && bits(&g, &g1),
+            "point {point}: the fixed-model functions differ"
+        );
+    }
+}

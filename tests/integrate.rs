@@ -607,7 +607,8 @@ fn the_small_lu_solves_and_pivots() {
 /// bit for bit, and against nalgebra's), on random matrices of the wagon's block pattern (11 bodies of 6
 /// coordinates: wheelsets, side frames, bolsters, car body, in the elimination order); some have small diagonal
 /// entries, so that pivoting exchanges rows within a block, and some need a row of another block: there it declines
-/// (false), and the dense factorisation is the one used.
+/// (false), and the dense factorisation is the one used. The same over a block pattern given from the structure (a
+/// superset of the non-zero blocks, as `ReducedLu` keeps it for one Jacobian), solving in the factors' row order.
 #[test]
 fn the_block_lu_is_the_dense_lu_bit_for_bit() {
     use threepiece::integrate::SmallLu;
@@ -668,11 +669,28 @@ fn the_block_lu_is_the_dense_lu_bit_for_bit() {
         dense.factorise();
         let mut blocks = SmallLu::new(n);
         blocks.matrix_mut().copy_from_slice(&m);
-        if !blocks.factorise_blocks::<6>() {
+        // the same over a pattern given from the structure (every entry of the pattern's blocks and the
+        // diagonal, a superset of the non-zero ones), as the integrator keeps it for one Jacobian
+        let mut given = SmallLu::new(n);
+        given.matrix_mut().copy_from_slice(&m);
+        let structure = pattern.iter().enumerate().flat_map(|(ib, row)| {
+            row.chars()
+                .enumerate()
+                .filter(|&(_, c)| c == 'X')
+                .flat_map(move |(jb, _)| (0..36).map(move |k| (6 * ib + k / 6, 6 * jb + k % 6)))
+        });
+        given.set_block_pattern(6, structure.chain((0..n).map(|i| (i, i))));
+        let (by_values, by_structure) = (
+            blocks.factorise_blocks::<6>(),
+            given.factorise_in_block_pattern::<6>(),
+        );
+        assert_eq!(by_values, by_structure, "case {case}: one declines");
+        if !by_values {
             declined += 1;
             continue;
         }
         assert_eq!(blocks.density(), dense.density(), "case {case}");
+        assert_eq!(given.density(), dense.density(), "case {case}");
         if blocks.pivots_exchanged() {
             exchanged_within += 1;
         }
@@ -682,6 +700,13 @@ fn the_block_lu_is_the_dense_lu_bit_for_bit() {
         assert!(
             x1.iter().zip(&x2).all(|(a, b)| a.to_bits() == b.to_bits()),
             "case {case}: the solutions differ"
+        );
+        // and with the right-hand side taken in the factors' row order, without the exchanges
+        let mut x3: Vec<f64> = given.row_order().iter().map(|&r| b[r]).collect();
+        assert!(given.solve_in_row_order(&mut x3));
+        assert!(
+            x1.iter().zip(&x3).all(|(a, b)| a.to_bits() == b.to_bits()),
+            "case {case}: the solution over the given pattern differs"
         );
         let mm = DMatrix::from_row_slice(n, n, &m);
         let want = mm.lu().solve(&DVector::from_vec(b)).unwrap();

@@ -87,7 +87,7 @@ impl FunctionInfo {
     }
 }
 /// Every generated function.
-pub static FUNCTIONS: [FunctionInfo; 17] = [
+pub static FUNCTIONS: [FunctionInfo; 18] = [
     crate::FunctionInfo {
         model: "opcheck",
         name: "ops",
@@ -141,6 +141,15 @@ pub static FUNCTIONS: [FunctionInfo; 17] = [
         n_work: wagon::elements_jac::N_WORK,
         n_ops: wagon::elements_jac::N_OPS,
         eval: wagon::elements_jac::eval_dyn,
+    },
+    crate::FunctionInfo {
+        model: "wagon",
+        name: "forces_elements",
+        inputs: &wagon::forces_elements::INPUTS,
+        outputs: &wagon::forces_elements::OUTPUTS,
+        n_work: wagon::forces_elements::N_WORK,
+        n_ops: wagon::forces_elements::N_OPS,
+        eval: wagon::forces_elements::eval_dyn,
     },
     crate::FunctionInfo {
         model: "wagon",

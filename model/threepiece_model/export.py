@@ -141,7 +141,7 @@ def sources_sha256():
 
 
 # the functions of the right-hand side's hot path that a fixed-model build folds the parameters into
-FIXED_FUNCTIONS = ["forces", "elements", "elements_jac"]
+FIXED_FUNCTIONS = ["forces", "elements", "elements_jac", "forces_elements"]
 
 
 def load_defaults(path, names):

@@ -406,6 +406,16 @@ class Wagon:
                 "elements", [q, qd, tr, p], cse([e, edot]), ["q", "qd", "track", "p"], ["e", "e_dot"]
             ),
             ca.Function("elements_jac", [q, tr, p], [cse(ca.jacobian(e, q))], ["q", "track", "p"], ["de_dq"]),
+            # the right-hand side's three in one: forces, element kinematics and G, the same expressions as in
+            # `forces`, `elements` and `elements_jac`, so the same values, with their common subexpressions (the
+            # bodies' sines and cosines, rotations and attachment points) evaluated once
+            ca.Function(
+                "forces_elements",
+                [q, qd, tr, v, p],
+                cse([self.force, e, edot, g]),
+                ["q", "qd", "track", "speed", "p"],
+                ["f", "e", "e_dot", "de_dq"],
+            ),
             ca.Function(
                 "forces_dp", [q, qd, tr, v, p], [cse(ca.jacobian(self.force, p))], ["q", "qd", "track", "speed", "p"],
                 ["df_dp"],

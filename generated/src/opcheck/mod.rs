@@ -6,6 +6,6 @@ pub const CASADI_VERSION: &str = "3.8.2";
 pub const DESCRIPTION: &str = "every supported CasADi operation, for the semantics test";
 pub const FUNCTIONS: [&str; 1] = ["ops"];
 pub const MODEL: &str = "opcheck";
-pub const MODEL_SOURCES_SHA256: &str = "6286a783ada88cfac20ac594b43e41210205f1201020ba0d432a5186be3ab231";
+pub const MODEL_SOURCES_SHA256: &str = "c4cf60a82fa70f66997db77ca1464fecab62803ef98ac6fb8e327e006a210069";
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
 pub const GENERATOR_FINGERPRINT: &str = "f627eef67de76a7c";

@@ -6,6 +6,7 @@ pub mod forces;
 pub mod forces_jac;
 pub mod elements;
 pub mod elements_jac;
+pub mod forces_elements;
 pub mod forces_dp;
 pub mod elements_dp;
 pub mod forces_jac_dp;
@@ -240,12 +241,13 @@ pub const ELEMENTS_WHEELS: [&str; 8] = [
     "wheel_4L",
     "wheel_4R",
 ];
-pub const FUNCTIONS: [&str; 11] = [
+pub const FUNCTIONS: [&str; 12] = [
     "mass_matrix",
     "forces",
     "forces_jac",
     "elements",
     "elements_jac",
+    "forces_elements",
     "forces_dp",
     "elements_dp",
     "forces_jac_dp",
@@ -255,7 +257,7 @@ pub const FUNCTIONS: [&str; 11] = [
 ];
 pub const GRAVITY: f64 = 9.81f64;
 pub const MODEL: &str = "wagon";
-pub const MODEL_SOURCES_SHA256: &str = "6286a783ada88cfac20ac594b43e41210205f1201020ba0d432a5186be3ab231";
+pub const MODEL_SOURCES_SHA256: &str = "c4cf60a82fa70f66997db77ca1464fecab62803ef98ac6fb8e327e006a210069";
 /// The parameter vector `p`, in order: name (`section.key` of the TOML file), unit, constraint.
 pub const PARAMS: [crate::ParamInfo; 53] = [
     crate::ParamInfo {

@@ -17,7 +17,7 @@ pub const FUNCTIONS: [&str; 5] = [
     "forces_jac_dp",
 ];
 pub const MODEL: &str = "wheelset";
-pub const MODEL_SOURCES_SHA256: &str = "6286a783ada88cfac20ac594b43e41210205f1201020ba0d432a5186be3ab231";
+pub const MODEL_SOURCES_SHA256: &str = "c4cf60a82fa70f66997db77ca1464fecab62803ef98ac6fb8e327e006a210069";
 /// The parameter vector `p`, in order: name (`section.key` of the TOML file), unit, constraint.
 pub const PARAMS: [crate::ParamInfo; 9] = [
     crate::ParamInfo {

@@ -2,6 +2,7 @@
 pub mod forces;
 pub mod elements;
 pub mod elements_jac;
+pub mod forces_elements;
 /// The parameter file the values come from.
 pub const SOURCE: &str = "params/loaded.toml";
 /// The parameter vector folded into the functions.
