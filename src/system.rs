@@ -212,10 +212,11 @@ struct Model {
     g_rows: Vec<Vec<(usize, usize)>>,
     /// per adapter (0..8) and wedge (8..16) element: the columns where its rows of G are structurally nonzero
     fr_cols: Vec<Vec<usize>>,
-    /// per column of G, the indices into its values whose rows are [`friction_force_rows`] (in the column's order),
-    /// with their starts: `-G' fe` over these alone skips the zero rows of `fe` and gives the same sums
+    /// per column of G, the indices into its values whose rows are [`friction_force_rows`] (in the column's order)
+    /// with those rows, and their starts: `-G' fe` over these alone skips the zero rows of `fe` and gives the same
+    /// sums
     g_fe_start: Vec<usize>,
-    g_fe: Vec<usize>,
+    g_fe: Vec<(u32, u32)>,
     /// whether each element row is one of [`friction_force_rows`]
     fe_row: [bool; N_ELEMENTS],
 }
@@ -564,7 +565,11 @@ impl System {
         let mut g_fe_start = vec![0];
         let mut g_fe = Vec::new();
         for c in 0..g.ncol {
-            g_fe.extend((g.colind[c]..g.colind[c + 1]).filter(|&k| fe_row[g.row[k]]));
+            g_fe.extend(
+                (g.colind[c]..g.colind[c + 1])
+                    .filter(|&k| fe_row[g.row[k]])
+                    .map(|k| (k as u32, g.row[k] as u32)),
+            );
             g_fe_start.push(g_fe.len());
         }
         let (df_dq, df_dqd) = (wagon.new_df_dq(), wagon.new_df_dqd());
@@ -1298,8 +1303,8 @@ impl System {
         let g = &self.ws.g;
         for (c, w) in self.model.g_fe_start.windows(2).enumerate() {
             let mut s = 0.0;
-            for &k in &self.model.g_fe[w[0]..w[1]] {
-                s += g.values[k] * fe[g.row[k]];
+            for &(k, r) in &self.model.g_fe[w[0]..w[1]] {
+                s += g.values[k as usize] * fe[r as usize];
             }
             gen[c] += -s; // = -1.0 * s, as G's mul_t_add(-1.0, ..) takes it
         }

@@ -229,9 +229,11 @@ pub struct NonlinearCritical {
 /// the guess that each run not yet known hunts, the outcome a search waits longest for (a hunting run goes flange
 /// to flange to its end). The grid is walked up to its first hunting speed; its lowest speed not yet known is
 /// guessed to hunt, and the section rounds in the bracket below it are listed with the grid speeds above it:
-/// before them with `rounds_first`, else after them. A round's lowest point not yet known is guessed likewise: its
-/// other point, then the next round in the bracket below it. Every speed on the search's true path is in the list
-/// once the outcomes before it are known, so a run not in the list cannot decide the search.
+/// before them with `rounds_first`, else after them. A round's lowest point not yet known is guessed likewise: the
+/// next round in the bracket below it, and after the rounds its other point (the deepest round's first), which is
+/// needed only if the guess is wrong. Before, the other point came first: in case 4.4 a core then ran 31.33 m/s
+/// (1.5 s, not needed) while 30.44 m/s, the search's last hunting run, waited. Every speed on the search's true
+/// path is in the list once the outcomes before it are known, so a run not in the list cannot decide the search.
 fn plan(
     grid: &[f64],
     tolerance: f64,
@@ -241,6 +243,9 @@ fn plan(
     let mut out = Vec::new();
     // the section rounds in (lo, hi), their outcomes known or guessed
     let rounds = |out: &mut Vec<f64>, mut lo: f64, mut hi: f64| {
+        // the other points of rounds whose low point is guessed to hunt: needed only if that one is stable, so
+        // after the rounds below it, the deepest round's first
+        let mut others = Vec::new();
         while hi - lo > tolerance {
             let Some(pts) = section_points(lo, hi) else {
                 break;
@@ -250,7 +255,7 @@ fn plan(
                 Some(true) => hi = pts[0],
                 // the other point is needed if the low one is stable; the guess is that it hunts
                 None => {
-                    out.push(pts[1]);
+                    others.push(pts[1]);
                     hi = pts[0];
                 }
                 Some(false) => {
@@ -265,6 +270,7 @@ fn plan(
                 }
             }
         }
+        out.extend(others.iter().rev());
     };
     for (i, &g) in grid.iter().enumerate() {
         out.push(g);
@@ -303,41 +309,58 @@ fn plan(
     out
 }
 
-/// The search of [`nonlinear_critical_speed`] run ahead of its outcomes: workers (as many as the thread pool has)
-/// take the first speed of [`plan`] not taken, and a run that drops out of the plan as outcomes come in is stopped
-/// at its next step ([`crate::interrupt::run_cancellable`]) and forgotten. The grid's lowest running speed puts the
-/// rounds below it before the grid speeds above it once it has run longer than twice the median stable run so far:
-/// hunting runs go to their end and are the long ones (in case 4.4, 2.5-2.9 s against 0.2 s), while a grid of
-/// stable runs keeps both cores on its own speeds (with the rounds always first, a search in which nothing hunts
-/// took 1.55-1.65 times as long). The order decides only which runs go first, never the result. A worker that finds nothing to take
-/// leaves (its thread goes back to the pool, to the other searches); one that takes a speed while more are waiting
-/// calls another in. When every speed of the plan is known, the plan is the search's true path, and the runs are
-/// read from it as the search one round after the other reads them: the same runs and the same result on any
-/// number of threads.
-fn search_ahead(
-    grid: &[f64],
+/// One search of [`search_ahead`]: its grid, tolerance, runs, and what to call as a run of it starts.
+struct Ahead<'a> {
+    grid: &'a [f64],
     tolerance: f64,
-    run: &(impl Fn(f64) -> HuntRun + Sync),
-    started: &(impl Fn() + Sync),
-) -> Vec<HuntRun> {
+    run: &'a (dyn Fn(f64) -> HuntRun + Sync),
+    started: &'a (dyn Fn() + Sync),
+}
+
+/// The searches of [`nonlinear_critical_speed`] run ahead of their outcomes, several at once (the friction pairs
+/// of a case) on the threads of the pool: workers (as many as the pool has threads) take the first speed of a
+/// search's [`plan`] not taken, and a run that drops out of its plan as outcomes come in is stopped at its next
+/// step ([`crate::interrupt::run_cancellable`]) and forgotten. A free worker serves the search with the most runs
+/// of its plan not yet known (running or not; ties: the first search): by the plan's own guess that every such run
+/// hunts, that search has the most work left, and its hunting runs, the long ones, start first. Before, each
+/// search kept the threads it had started on: in case 4.4 the softer pair's short runs (0.2-0.5 s) held a core
+/// while the other pair's hunting runs (2.1-2.2 s) waited for it. Within a search, its grid's lowest running
+/// speed puts the rounds below it before the grid speeds above it once it has run longer than twice the median
+/// stable run of that search so far: hunting runs go to their end and are the long ones, while a grid of stable
+/// runs keeps the cores on its own speeds (with the rounds always first, a search in which nothing hunts took
+/// 1.55-1.65 times as long). The order decides only which runs go first, never a result. A worker that finds
+/// nothing to take leaves (its thread goes back to the pool); one that takes a speed while more are waiting calls
+/// another in. When every speed of a plan is known, the plan is its search's true path, and the runs are read
+/// from it as the search one round after the other reads them: the same runs and the same result on any number of
+/// threads, alone or with other searches.
+fn search_ahead(searches: &[Ahead<'_>]) -> Vec<Vec<HuntRun>> {
     use std::collections::HashMap;
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::{Arc, Mutex};
     #[derive(Default)]
-    struct State {
+    struct One {
         done: HashMap<u64, HuntRun>,
         /// the runs going: their stop flags and when they started
         going: HashMap<u64, (Arc<AtomicBool>, std::time::Instant)>,
-        /// how long the stable runs done took (s)
+        /// how long the stable and the hunting runs done took (s)
         stable_s: Vec<f64>,
+        hunting_s: Vec<f64>,
+    }
+    #[derive(Default)]
+    struct State {
+        searches: Vec<One>,
         workers: usize,
     }
     fn locked<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
         m.lock().unwrap_or_else(|e| e.into_inner())
     }
-    let state = Mutex::new(State::default());
+    let state = Mutex::new(State {
+        searches: searches.iter().map(|_| One::default()).collect(),
+        workers: 0,
+    });
     let max_workers = rayon::current_num_threads().max(1);
-    let plan_of = |st: &State| {
+    let plan_of = |k: usize, st: &One| {
+        let grid = searches[k].grid;
         // the grid's lowest speed not yet known has gone longer than twice the median stable run: likely hunting
         let lowest = grid.iter().find(|g| !st.done.contains_key(&g.to_bits()));
         let rounds_first = match lowest.and_then(|g| st.going.get(&g.to_bits())) {
@@ -350,45 +373,83 @@ fn search_ahead(
         };
         plan(
             grid,
-            tolerance,
+            searches[k].tolerance,
             &|v: f64| st.done.get(&v.to_bits()).map(|r| r.hunting),
             rounds_first,
         )
     };
+    /// The median of durations (s), None for none.
+    fn median(d: &[f64]) -> Option<f64> {
+        let mut d = d.to_vec();
+        d.sort_by(f64::total_cmp);
+        d.get(d.len() / 2).copied()
+    }
+    /// The next run to take: (search, speed) of the search with the most work left among those with a free run,
+    /// and whether a free run is left after it. A search's work left: the runs of its plan not known (running or
+    /// not), each as long as its hunting runs so far (the median), or, before one has hunted, as the longest of
+    /// the other searches' (none known: all alike).
+    fn choose(
+        st: &State,
+        plan_of: &impl Fn(usize, &One) -> Vec<f64>,
+    ) -> (Option<(usize, f64)>, bool) {
+        let hunt: Vec<Option<f64>> = st.searches.iter().map(|o| median(&o.hunting_s)).collect();
+        let longest = hunt.iter().flatten().copied().fold(1.0f64, f64::max);
+        let mut best: Option<(usize, f64, f64)> = None;
+        let mut free_runs = 0;
+        for (k, one) in st.searches.iter().enumerate() {
+            let plan = plan_of(k, one);
+            let unknown = plan.iter().filter(|v| !one.done.contains_key(&v.to_bits()));
+            let left = unknown.clone().count() as f64 * hunt[k].unwrap_or(longest);
+            let mut free = unknown.filter(|v| !one.going.contains_key(&v.to_bits()));
+            if let Some(&v) = free.next() {
+                free_runs += 1 + free.count();
+                if best.is_none_or(|(_, l, _)| left > l) {
+                    best = Some((k, left, v));
+                }
+            }
+        }
+        (best.map(|(k, _, v)| (k, v)), free_runs > 1)
+    }
     fn worker<'s>(
         s: &rayon::Scope<'s>,
         state: &'s Mutex<State>,
-        plan_of: &'s (impl Fn(&State) -> Vec<f64> + Sync),
-        run: &'s (impl Fn(f64) -> HuntRun + Sync),
-        started: &'s (impl Fn() + Sync),
+        searches: &'s [Ahead<'s>],
+        plan_of: &'s (impl Fn(usize, &One) -> Vec<f64> + Sync),
         max_workers: usize,
     ) {
         loop {
-            // the first speed of the plan that is neither known nor going
-            let (v, flag) = {
+            let (k, v, flag) = {
                 let mut st = locked(state);
-                let plan = plan_of(&st);
-                let mut free = plan.iter().filter(|v| {
-                    !st.done.contains_key(&v.to_bits()) && !st.going.contains_key(&v.to_bits())
-                });
-                let Some(&v) = free.next() else {
+                let (next, more) = choose(&st, plan_of);
+                let Some((k, v)) = next else {
                     st.workers -= 1;
                     return;
                 };
-                let more = free.next().is_some();
                 let flag = Arc::new(AtomicBool::new(false));
-                st.going
+                st.searches[k]
+                    .going
                     .insert(v.to_bits(), (Arc::clone(&flag), std::time::Instant::now()));
                 if more && st.workers < max_workers {
                     st.workers += 1;
-                    s.spawn(move |s| worker(s, state, plan_of, run, started, max_workers));
+                    s.spawn(move |s| worker(s, state, searches, plan_of, max_workers));
                 }
-                (v, flag)
+                (k, v, flag)
             };
-            started();
-            let r = crate::interrupt::run_cancellable(&flag, || run(v));
+            (searches[k].started)();
+            log::debug!("search {k}: {v:.3} m/s starts");
+            let r = crate::interrupt::run_cancellable(&flag, || (searches[k].run)(v));
+            log::debug!(
+                "search {k}: {v:.3} m/s ends ({}{})",
+                if r.hunting { "hunting" } else { "stable" },
+                if flag.load(Ordering::SeqCst) {
+                    ", stopped"
+                } else {
+                    ""
+                }
+            );
             let mut st = locked(state);
-            let took = st
+            let one = &mut st.searches[k];
+            let took = one
                 .going
                 .remove(&v.to_bits())
                 .map_or(0.0, |(_, t0)| t0.elapsed().as_secs_f64());
@@ -396,14 +457,16 @@ fn search_ahead(
             // speed cannot come back into the plan, its bracket being decided against it, but if it did it would
             // run again)
             if !flag.load(Ordering::SeqCst) {
-                if !r.hunting {
-                    st.stable_s.push(took);
+                if r.hunting {
+                    one.hunting_s.push(took);
+                } else {
+                    one.stable_s.push(took);
                 }
-                st.done.insert(v.to_bits(), r);
+                one.done.insert(v.to_bits(), r);
             }
-            let plan = plan_of(&st);
-            for (k, (f, _)) in &st.going {
-                if !plan.iter().any(|p| p.to_bits() == *k) {
+            let plan = plan_of(k, one);
+            for (key, (f, _)) in &one.going {
+                if !plan.iter().any(|p| p.to_bits() == *key) {
                     f.store(true, Ordering::SeqCst);
                 }
             }
@@ -411,18 +474,24 @@ fn search_ahead(
     }
     rayon::scope(|s| {
         locked(&state).workers = 1;
-        worker(s, &state, &plan_of, run, started, max_workers);
+        worker(s, &state, searches, &plan_of, max_workers);
     });
     let st = state.into_inner().unwrap_or_else(|e| e.into_inner());
-    // every speed of the plan is known now: the plan is the search's true path; its runs in the order the search
+    // every speed of each plan is known now: the plan is the search's true path; its runs in the order the search
     // one round after the other records them (a round's points up to its first hunting one)
-    plan_of(&st)
+    st.searches
         .iter()
-        .map(|v| {
-            st.done
-                .get(&v.to_bits())
-                .cloned()
-                .expect("a known speed of the plan")
+        .enumerate()
+        .map(|(k, one)| {
+            plan_of(k, one)
+                .iter()
+                .map(|v| {
+                    one.done
+                        .get(&v.to_bits())
+                        .cloned()
+                        .expect("a known speed of the plan")
+                })
+                .collect()
         })
         .collect()
 }
@@ -436,10 +505,101 @@ struct Searched {
     stable: Option<f64>,
 }
 
-/// The search of [`nonlinear_critical_speed`] with the runs of `run` (the progress bar counts them as they start
-/// and `run` as they end): the grid up to its first hunting speed, then section-search rounds on the bracket to
-/// `tolerance`, one after the other. With `lookahead`, the runs are taken ahead of their outcomes
-/// ([`search_ahead`]); the runs and the result are the same either way.
+/// One search of [`searches`]: its grid, tolerance and runs (the progress bar counts them as they start and `run`
+/// as they end).
+struct SearchSpec<'a> {
+    grid: &'a [f64],
+    tolerance: f64,
+    run: &'a (dyn Fn(f64) -> HuntRun + Sync),
+    progress: Option<&'a indicatif::ProgressBar>,
+}
+
+/// The searches of [`nonlinear_critical_speeds`]: each the grid up to its first hunting speed, then section-search
+/// rounds on the bracket to its tolerance, one after the other. With `lookahead`, the runs of all of them are
+/// taken ahead of their outcomes on the pool's threads ([`search_ahead`]); the runs and the results are the same
+/// either way.
+fn searches(specs: &[SearchSpec<'_>], lookahead: bool) -> Vec<Searched> {
+    if !lookahead {
+        return specs
+            .iter()
+            .map(|sp| search_in_rounds(sp.grid, sp.tolerance, &|v| (sp.run)(v), sp.progress))
+            .collect();
+    }
+    // the runs ahead of their outcomes; a bar grows when more runs start than it has room for (every run
+    // started, also one stopped on the way, ends and counts)
+    let counts: Vec<std::sync::atomic::AtomicU64> = specs
+        .iter()
+        .map(|_| std::sync::atomic::AtomicU64::new(0))
+        .collect();
+    let started: Vec<Box<dyn Fn() + Sync + '_>> = specs
+        .iter()
+        .zip(&counts)
+        .map(|(sp, count)| {
+            let room = sp.progress.and_then(|p| p.length()).unwrap_or(0);
+            Box::new(move || {
+                let n = count.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+                if let Some(p) = sp.progress {
+                    if n > room {
+                        p.inc_length(1);
+                    }
+                }
+            }) as Box<dyn Fn() + Sync + '_>
+        })
+        .collect();
+    let aheads: Vec<Ahead<'_>> = specs
+        .iter()
+        .zip(&started)
+        .map(|(sp, st)| Ahead {
+            grid: sp.grid,
+            tolerance: sp.tolerance,
+            run: sp.run,
+            started: &**st,
+        })
+        .collect();
+    let all_runs = search_ahead(&aheads);
+    specs
+        .iter()
+        .zip(all_runs)
+        .map(|(sp, runs)| {
+            if let Some(p) = sp.progress {
+                p.set_length(p.position());
+            }
+            // the search one round after the other, reading the runs instead of running them: the same
+            // bookkeeping. A speed it starts that does not decide it (a grid speed above the first hunting one,
+            // or a round's point above a hunting one, taken before that one ended) reads as not run, and is left
+            // out as it would be; the assertion below checks that no such placeholder is kept
+            let by_speed: std::collections::HashMap<u64, &HuntRun> =
+                runs.iter().map(|r| (r.speed_m_s.to_bits(), r)).collect();
+            let read = |v: f64| match by_speed.get(&v.to_bits()) {
+                Some(r) => (*r).clone(),
+                None => HuntRun {
+                    speed_m_s: v,
+                    hunting: false,
+                    amplitude_end_mm: f64::NAN,
+                    amplitude_before_mm: f64::NAN,
+                    freq_hz: f64::NAN,
+                    wall_time_s: 0.0,
+                    steps: 0,
+                    error: Some("not run: it does not decide the search".into()),
+                },
+            };
+            let out = search_in_rounds(sp.grid, sp.tolerance, &read, None);
+            assert!(
+                out.runs.len() == runs.len()
+                    && out
+                        .runs
+                        .iter()
+                        .zip(&runs)
+                        .all(|(a, b)| a.speed_m_s == b.speed_m_s),
+                "the search's runs are those run ahead"
+            );
+            out
+        })
+        .collect()
+}
+
+/// One search of [`searches`].
+#[cfg(test)]
 fn search(
     grid: &[f64],
     tolerance: f64,
@@ -447,55 +607,15 @@ fn search(
     progress: Option<&indicatif::ProgressBar>,
     lookahead: bool,
 ) -> Searched {
-    if lookahead {
-        // the runs ahead of their outcomes; the bar grows when more runs start than it has room for
-        // (every run started, also one stopped on the way, ends and counts)
-        let count = std::sync::atomic::AtomicU64::new(0);
-        let room = progress.and_then(|p| p.length()).unwrap_or(0);
-        let started = || {
-            let n = count.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-            if let Some(p) = progress {
-                if n > room {
-                    p.inc_length(1);
-                }
-            }
-        };
-        let runs = search_ahead(grid, tolerance, run, &started);
-        if let Some(p) = progress {
-            p.set_length(p.position());
-        }
-        // the search one round after the other, reading the runs instead of running them: the same bookkeeping.
-        // A speed it starts that does not decide it (a grid speed above the first hunting one, or a round's point
-        // above a hunting one, taken before that one ended) reads as not run, and is left out as it would be; the
-        // assertion below checks that no such placeholder is kept
-        let by_speed: std::collections::HashMap<u64, &HuntRun> =
-            runs.iter().map(|r| (r.speed_m_s.to_bits(), r)).collect();
-        let read = |v: f64| match by_speed.get(&v.to_bits()) {
-            Some(r) => (*r).clone(),
-            None => HuntRun {
-                speed_m_s: v,
-                hunting: false,
-                amplitude_end_mm: f64::NAN,
-                amplitude_before_mm: f64::NAN,
-                freq_hz: f64::NAN,
-                wall_time_s: 0.0,
-                steps: 0,
-                error: Some("not run: it does not decide the search".into()),
-            },
-        };
-        let out = search_in_rounds(grid, tolerance, &read, None);
-        assert!(
-            out.runs.len() == runs.len()
-                && out
-                    .runs
-                    .iter()
-                    .zip(&runs)
-                    .all(|(a, b)| a.speed_m_s == b.speed_m_s),
-            "the search's runs are those run ahead"
-        );
-        return out;
-    }
-    search_in_rounds(grid, tolerance, run, progress)
+    let spec = SearchSpec {
+        grid,
+        tolerance,
+        run,
+        progress,
+    };
+    searches(&[spec], lookahead)
+        .pop()
+        .expect("one search, one result")
 }
 
 /// The search one round after the other (see [`search`]).
@@ -577,40 +697,85 @@ pub fn nonlinear_critical_speed(
     opts: &Options,
     progress: Option<&indicatif::ProgressBar>,
 ) -> NonlinearCritical {
+    nonlinear_critical_speeds(sc, &[pair], table, opts, &[progress])
+        .pop()
+        .expect("one pair, one result")
+}
+
+/// The nonlinear critical speeds of `sc` for the friction `pairs` over the scenario's `[stability]` grid, their
+/// searches at the same time on the pool's threads ([`search_ahead`]); each pair's result is the one it has alone.
+/// `progress`: a bar per pair (or none), as long as `pairs`.
+pub fn nonlinear_critical_speeds(
+    sc: &Scenario,
+    pairs: &[(f64, f64)],
+    table: &ContactTable,
+    opts: &Options,
+    progress: &[Option<&indicatif::ProgressBar>],
+) -> Vec<NonlinearCritical> {
+    assert_eq!(
+        pairs.len(),
+        progress.len(),
+        "a progress bar (or none) per pair"
+    );
     let start = std::time::Instant::now();
     let st = sc.stability;
     let grid = super::speed_grid(st.v_min, st.v_max, st.v_step);
-    let run_one = |v: f64| {
-        let r = hunt_run(sc, pair, v, table, opts);
-        if let Some(p) = progress {
+    // when each pair's last run ended (s from the start)
+    let ended: Vec<std::sync::Mutex<f64>> =
+        pairs.iter().map(|_| std::sync::Mutex::new(0.0)).collect();
+    let run_one = |k: usize, v: f64| {
+        let r = hunt_run(sc, pairs[k], v, table, opts);
+        if let Some(p) = progress[k] {
             p.inc(1);
         }
+        let mut e = ended[k].lock().unwrap_or_else(|e| e.into_inner());
+        *e = e.max(start.elapsed().as_secs_f64());
         r
     };
-    let found = search(&grid, st.tolerance, &run_one, progress, true);
-    let mode_label = match found.hunting {
-        Some(hi) => {
-            let f = found
-                .runs
-                .iter()
-                .find(|r| r.speed_m_s == hi)
-                .map(|r| r.freq_hz)
-                .unwrap_or(0.0);
-            format!("leading wheelset hunting (limit cycle, {f:.2} Hz)")
-        }
-        None => String::new(),
-    };
-    NonlinearCritical {
-        adapter_mu_static: pair.0,
-        adapter_mu_kinetic: pair.1,
-        critical_speed_m_s: found.hunting,
-        highest_stable_m_s: found.stable,
-        mode_label,
-        speeds_tried: found.speeds_tried,
-        simulations: found.runs.len(),
-        runs: found.runs,
-        wall_time_s: start.elapsed().as_secs_f64(),
-    }
+    let runs: Vec<Box<dyn Fn(f64) -> HuntRun + Sync + '_>> = (0..pairs.len())
+        .map(|k| Box::new(move |v: f64| run_one(k, v)) as Box<dyn Fn(f64) -> HuntRun + Sync + '_>)
+        .collect();
+    let specs: Vec<SearchSpec<'_>> = runs
+        .iter()
+        .zip(progress)
+        .map(|(run, &p)| SearchSpec {
+            grid: &grid,
+            tolerance: st.tolerance,
+            run: &**run,
+            progress: p,
+        })
+        .collect();
+    let found = searches(&specs, true);
+    pairs
+        .iter()
+        .zip(found)
+        .zip(&ended)
+        .map(|((&pair, found), ended)| {
+            let mode_label = match found.hunting {
+                Some(hi) => {
+                    let f = found
+                        .runs
+                        .iter()
+                        .find(|r| r.speed_m_s == hi)
+                        .map(|r| r.freq_hz)
+                        .unwrap_or(0.0);
+                    format!("leading wheelset hunting (limit cycle, {f:.2} Hz)")
+                }
+                None => String::new(),
+            };
+            NonlinearCritical {
+                adapter_mu_static: pair.0,
+                adapter_mu_kinetic: pair.1,
+                critical_speed_m_s: found.hunting,
+                highest_stable_m_s: found.stable,
+                mode_label,
+                speeds_tried: found.speeds_tried,
+                simulations: found.runs.len(),
+                runs: found.runs,
+                wall_time_s: *ended.lock().unwrap_or_else(|e| e.into_inner()),
+            }
+        })
+        .collect()
 }
 
 /// Result of the ramp-down procedure.
@@ -727,7 +892,7 @@ mod tests {
     }
 
     /// The search with each round's next one run ahead of its outcome gives the runs and the bracket of the rounds
-    /// one after the other: with 1, 2 and 4 threads, for hunting that sets in at a speed (between grid points, at
+    /// one after the other, alone and with the other searches in one scheduler: with 1, 2 and 4 threads, for hunting that sets in at a speed (between grid points, at
     /// one, at a section point, below the grid, above it) and for hunting that is not monotonic in the speed (a
     /// stable band inside the bracket, a hunting grid point below a stable one). The runs take a time that depends
     /// on the speed, so that they end in another order than they start.
@@ -821,6 +986,69 @@ mod tests {
                     seen.windows(2).all(|w| w[0] != w[1]),
                     "{name}: a speed run twice"
                 );
+            }
+        }
+        // all the patterns' searches at once in one scheduler, as the friction pairs of a case run: each gives what
+        // it gives alone
+        let runs: Vec<Box<dyn Fn(f64) -> HuntRun + Sync + '_>> = patterns
+            .iter()
+            .map(|(_, hunts)| {
+                Box::new(move |v: f64| {
+                    let us = if hunts(v) { 400 } else { 50 } + (v * 37.0) as u64 % 200;
+                    std::thread::sleep(std::time::Duration::from_micros(us));
+                    fake(v, hunts(v))
+                }) as Box<dyn Fn(f64) -> HuntRun + Sync + '_>
+            })
+            .collect();
+        for tol in [0.25, 0.0] {
+            let specs: Vec<SearchSpec<'_>> = runs
+                .iter()
+                .map(|run| SearchSpec {
+                    grid: &grid,
+                    tolerance: tol,
+                    run: &**run,
+                    progress: None,
+                })
+                .collect();
+            let alone: Vec<_> = specs
+                .iter()
+                .map(|sp| {
+                    let r = search_in_rounds(sp.grid, tol, &|v| (sp.run)(v), None);
+                    (
+                        r.runs
+                            .iter()
+                            .map(|r| (r.speed_m_s, r.hunting))
+                            .collect::<Vec<_>>(),
+                        r.hunting,
+                        r.stable,
+                    )
+                })
+                .collect();
+            for threads in [1, 2, 4] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let together: Vec<_> = pool
+                    .install(|| searches(&specs, true))
+                    .iter()
+                    .map(|r| {
+                        (
+                            r.runs
+                                .iter()
+                                .map(|r| (r.speed_m_s, r.hunting))
+                                .collect::<Vec<_>>(),
+                            r.hunting,
+                            r.stable,
+                        )
+                    })
+                    .collect();
+                for ((name, _), (a, b)) in patterns.iter().zip(alone.iter().zip(&together)) {
+                    assert_eq!(
+                        a, b,
+                        "{name} among the others, tolerance {tol}, {threads} threads"
+                    );
+                }
             }
         }
         // the runs were taken ahead of their outcomes: some of them were stopped on the way

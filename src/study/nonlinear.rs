@@ -78,21 +78,20 @@ pub fn critical_speed(
     let st = sc.stability;
     let n_grid = crate::stability::speed_grid(st.v_min, st.v_max, st.v_step).len();
     let mut pairs = Vec::new();
-    use rayon::prelude::*;
-    // the pairs' searches at the same time (each one's runs as when alone, so the results are the same): a search's
-    // rounds wait for their longest run, and the other pair's runs fill the cores meanwhile. Measured on case 4.4
-    // (2 cores, 3 interleaved rounds): 5.3 s against 6.5-6.9 s one pair after the other
+    // the pairs' searches at the same time, in one scheduler (each one's runs as when alone, so the results are the
+    // same): a search's rounds wait for their longest run, and the other pair's runs fill the cores meanwhile; a
+    // free core goes to the search with the most work left (`nonlinear::nonlinear_critical_speeds`). Measured on
+    // case 4.4 (2 cores, 3 interleaved rounds): 5.95-6.04 s against 6.53-6.57 s with each search on the threads it
+    // started on (an earlier session measured the pairs at once against one after the other: 5.3 s against
+    // 6.5-6.9 s)
     let bars: Vec<indicatif::ProgressBar> = sc
         .adapter_pairs
         .iter()
         .map(|&pair| progress(n_grid, pair))
         .collect();
-    let searched: Vec<_> = sc
-        .adapter_pairs
-        .par_iter()
-        .zip(bars.par_iter())
-        .map(|(&pair, pb)| nonlinear::nonlinear_critical_speed(sc, pair, &table, &opts, Some(pb)))
-        .collect();
+    let bar_refs: Vec<Option<&indicatif::ProgressBar>> = bars.iter().map(Some).collect();
+    let searched =
+        nonlinear::nonlinear_critical_speeds(sc, &sc.adapter_pairs, &table, &opts, &bar_refs);
     for ((&pair, r), pb) in sc.adapter_pairs.iter().zip(searched).zip(bars) {
         pb.finish_and_clear();
         // runs stopped by a signal look like failed runs: no verdict from them
