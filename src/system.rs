@@ -1027,7 +1027,7 @@ impl System {
     }
 
     /// Wheel `k` (0 left, 1 right) of wheelset `ws` at its wheelset's state `at`.
-    #[inline]
+    #[inline(always)]
     fn wheel_eval(
         &self,
         at: &WheelsetState,

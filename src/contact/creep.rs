@@ -225,6 +225,7 @@ pub struct ContactPatch {
 }
 
 /// Linear forces and their Jacobian at normal load `n`.
+#[inline(always)]
 fn linear(
     patch: &ContactPatch,
     k: &Kalker,
@@ -258,7 +259,9 @@ fn linear(
     (f, jac)
 }
 
-/// Creep forces of one contact at normal load `n` (N) for creepages `xi`.
+/// Creep forces of one contact at normal load `n` (N) for creepages `xi`. Always inlined (see
+/// [`crate::friction::FrictionLaw::eval`]): the right-hand side drops the derivatives it does not use.
+#[inline(always)]
 pub fn forces(law: CreepLaw, patch: &ContactPatch, xi: &Creepages, n: f64) -> CreepForces {
     let k = kalker(patch.a_ref / patch.b_ref, patch.material.poisson);
     match law {
@@ -278,6 +281,7 @@ pub fn forces(law: CreepLaw, patch: &ContactPatch, xi: &Creepages, n: f64) -> Cr
 
 /// Shen-Hedrick-Elkins: the linear resultant `F` scaled to `mu N f(u)/u`, `u = F/(mu N)`,
 /// `f(u) = u - u^2/3 + u^3/27` for u < 3, 1 beyond; the spin moment scaled by the same factor.
+#[inline(always)]
 fn she(patch: &ContactPatch, k: &Kalker, xi: &Creepages, n: f64) -> CreepForces {
     let (f, jl) = linear(patch, k, xi, n);
     let mun = patch.mu * n;

@@ -113,7 +113,7 @@ impl WheelContact {
 
     /// As [`WheelContact::eval_at`], with the sine and cosine of the table's contact angle on this side given (the
     /// caller has them).
-    #[inline]
+    #[inline(always)]
     pub fn eval_at_with(
         &self,
         inp: &WheelInput,

@@ -52,6 +52,7 @@ impl Bowl {
     }
 
     /// As [`Bowl::eval`] with the law given (the linearisation's).
+    #[inline(always)]
     pub fn eval_with(
         &self,
         psi: f64,
@@ -129,6 +130,7 @@ impl SideBearer {
         })
     }
 
+    #[inline(always)]
     pub fn eval_with(
         &self,
         x: [f64; 4],

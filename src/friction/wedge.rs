@@ -174,7 +174,7 @@ impl Wedge {
     /// As [`Wedge::eval_trig`], with the column-face law given (the linearisation's stuck or sliding element) and the
     /// slope travel frozen unless `slope_free`.
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(always)]
     pub fn eval_with(
         &self,
         trig: &WedgeTrig,

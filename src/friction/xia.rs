@@ -66,7 +66,7 @@ pub struct Vampire {
 
 /// Stick and static-limit branches, shared by both elements: the stick force `k (d - z) + c v` capped at
 /// `mu n` (n >= 0 already).
-#[inline]
+#[inline(always)]
 fn stick_or_limit(k: f64, c: f64, mu: f64, n: f64, d: Vec2, v: Vec2, z: Vec2) -> FrictionEval {
     let id = Mat2::identity();
     let ft = k * (d - z) + c * v;
@@ -102,7 +102,7 @@ fn stick_or_limit(k: f64, c: f64, mu: f64, n: f64, d: Vec2, v: Vec2, z: Vec2) ->
 
 impl Xia {
     /// Paper eq. 9 in two dimensions; see the module documentation.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, d: Vec2, v: Vec2, z: Vec2, n: f64) -> FrictionEval {
         let n = n.max(0.0);
         let (k, c) = (self.stick_stiffness, self.stick_damping);
@@ -138,7 +138,7 @@ impl Xia {
 
 impl Vampire {
     /// Paper eqs. 1-3 in two dimensions: `F_sc = k_s (d - z) + c_s v`, capped at `F_B = mu N`.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, d: Vec2, v: Vec2, z: Vec2, n: f64) -> FrictionEval {
         stick_or_limit(
             self.stick_stiffness,
