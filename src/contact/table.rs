@@ -796,7 +796,13 @@ impl TableInterp {
         }
         let n = self.xs.len();
         let i = self.xs.partition_point(|&v| v <= y).clamp(1, n - 1) - 1;
-        let c = |k: usize| hermite(&self.xs, &self.cols[k].0, &self.cols[k].1, i, y);
+        // one basis for all the columns (what `hermite` takes for each)
+        let hh = self.xs[i + 1] - self.xs[i];
+        let basis = HermiteBasis::new(hh, (y - self.xs[i]) / hh);
+        let c = |k: usize| {
+            let (ys, ms) = (&self.cols[k].0, &self.cols[k].1);
+            basis.eval([ys[i], ys[i + 1]], [ms[i], ms[i + 1]])
+        };
         let side = |o: usize| SideValues {
             radius: c(o),
             angle: c(o + 1),
@@ -841,25 +847,56 @@ pub(crate) fn pchip_slopes(xs: &[f64], ys: &[f64]) -> Vec<f64> {
 #[inline]
 pub(crate) fn hermite(xs: &[f64], ys: &[f64], ms: &[f64], i: usize, x: f64) -> (f64, f64) {
     let hh = xs[i + 1] - xs[i];
-    let [v, d, _] = cubic_hermite([ys[i], ys[i + 1]], [ms[i], ms[i + 1]], hh, (x - xs[i]) / hh);
-    (v, d)
+    HermiteBasis::new(hh, (x - xs[i]) / hh).eval([ys[i], ys[i + 1]], [ms[i], ms[i + 1]])
+}
+
+/// The cubic Hermite basis at the fraction `t` of an interval of length `hh`: the weights of the end values and
+/// slopes in the value and in the first derivative (the slopes' weights times hh), the same for every column of a
+/// table at one point, so taken once per lookup.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct HermiteBasis {
+    v: [f64; 4],
+    d: [f64; 4],
+    hh: f64,
+}
+
+impl HermiteBasis {
+    #[inline]
+    pub(crate) fn new(hh: f64, t: f64) -> HermiteBasis {
+        let (t2, t3) = (t * t, t * t * t);
+        HermiteBasis {
+            v: [
+                2.0 * t3 - 3.0 * t2 + 1.0,
+                (t3 - 2.0 * t2 + t) * hh,
+                -2.0 * t3 + 3.0 * t2,
+                (t3 - t2) * hh,
+            ],
+            d: [
+                6.0 * t2 - 6.0 * t,
+                (3.0 * t2 - 4.0 * t + 1.0) * hh,
+                -6.0 * t2 + 6.0 * t,
+                (3.0 * t2 - 2.0 * t) * hh,
+            ],
+            hh,
+        }
+    }
+
+    /// The cubic through values `y` with slopes `m` at the interval's ends: value and first derivative in x.
+    #[inline]
+    pub(crate) fn eval(&self, y: [f64; 2], m: [f64; 2]) -> (f64, f64) {
+        let (w, u) = (&self.v, &self.d);
+        let v = w[0] * y[0] + w[1] * m[0] + w[2] * y[1] + w[3] * m[1];
+        let d = (u[0] * y[0] + u[1] * m[0] + u[2] * y[1] + u[3] * m[1]) / self.hh;
+        (v, d)
+    }
 }
 
 /// The cubic through values `y` with slopes `m` at the ends of an interval of length `hh`, at its fraction `t`:
 /// value, first and second derivative in x.
 #[inline]
 pub(crate) fn cubic_hermite(y: [f64; 2], m: [f64; 2], hh: f64, t: f64) -> [f64; 3] {
-    let (t2, t3) = (t * t, t * t * t);
+    let (v, d) = HermiteBasis::new(hh, t).eval(y, m);
     let [m0, m1] = m;
-    let v = (2.0 * t3 - 3.0 * t2 + 1.0) * y[0]
-        + (t3 - 2.0 * t2 + t) * hh * m0
-        + (-2.0 * t3 + 3.0 * t2) * y[1]
-        + (t3 - t2) * hh * m1;
-    let d = ((6.0 * t2 - 6.0 * t) * y[0]
-        + (3.0 * t2 - 4.0 * t + 1.0) * hh * m0
-        + (-6.0 * t2 + 6.0 * t) * y[1]
-        + (3.0 * t2 - 2.0 * t) * hh * m1)
-        / hh;
     let dd = ((12.0 * t - 6.0) * y[0]
         + (6.0 * t - 4.0) * hh * m0
         + (-12.0 * t + 6.0) * y[1]
