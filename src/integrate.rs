@@ -352,9 +352,8 @@ impl Csr {
 
     /// y += alpha M x
     #[inline]
-    fn gemv_add(&self, y: &mut DVector<f64>, alpha: f64, x: &DVector<f64>) {
-        let x = x.as_slice();
-        for (yi, w) in y.as_mut_slice().iter_mut().zip(self.start.windows(2)) {
+    fn gemv_add(&self, y: &mut [f64], alpha: f64, x: &[f64]) {
+        for (yi, w) in y.iter_mut().zip(self.start.windows(2)) {
             let (a, e) = (w[0], w[1]);
             *yi += alpha * sparse_dot(&self.val[a..e], &self.col[a..e], x);
         }
@@ -844,11 +843,7 @@ pub struct ReducedLu {
     blocks: Vec<Block>,
     /// where the Jacobian can be nonzero; `None`: every entry is read
     pattern: Option<JacobianPattern>,
-    // work vectors of `solve` (no allocation per solve)
-    rq: DVector<f64>,
-    bv: DVector<f64>,
-    bz: DVector<f64>,
-    y: DVector<f64>,
+    /// the work vector of `solve` in the factors' row order (no allocation per solve)
     pv: Vec<f64>,
     /// for the solves: entry k of a right-hand side in the factors' row order is entry `gather[k]` of b_v
     gather: Vec<usize>,
@@ -920,10 +915,6 @@ impl ReducedLu {
             d: empty(nz, nq),
             blocks: FRICTION_BLOCKS.iter().map(|_| block()).collect(),
             pattern: None,
-            rq: DVector::zeros(nq),
-            bv: DVector::zeros(nq),
-            bz: DVector::zeros(nz),
-            y: DVector::zeros(nz),
             pv: vec![0.0; nq],
             gather: vec![0; nq],
         };
@@ -1076,21 +1067,22 @@ impl ReducedLu {
         }
     }
 
-    /// Solves W k = r in place.
+    /// Solves W k = r, working in k (its velocity part holds b_v and then x_v, its friction part b_z, y and x_z).
     fn solve(&mut self, r: &[f64], k: &mut [f64]) {
         let nq = N_DOF;
         let gh = self.gh;
-        self.rq.copy_from_slice(&r[..nq]);
-        self.bv.copy_from_slice(&r[nq..2 * nq]);
-        self.bz.copy_from_slice(&r[2 * nq..]);
-        self.a.gemv_add(&mut self.bv, gh, &self.rq);
-        self.d.gemv_add(&mut self.bz, gh, &self.rq);
+        let (rq, rv, rz) = (&r[..nq], &r[nq..2 * nq], &r[2 * nq..]);
+        let (kq, rest) = k.split_at_mut(nq);
+        let (bv, y) = rest.split_at_mut(nq);
+        bv.copy_from_slice(rv);
+        y.copy_from_slice(rz);
+        self.a.gemv_add(bv, gh, rq);
+        self.d.gemv_add(y, gh, rq);
         // y = R_zz^-1 b_z; b_v - R_vz y; S x_v = that; x_z = y - Z x_v
-        let (bv, y) = (self.bv.as_mut_slice(), self.y.as_mut_slice());
         for bl in &self.blocks {
             match bl.n {
-                2 => bl.reduce::<2>(gh, self.bz.as_slice(), y, bv),
-                _ => bl.reduce::<3>(gh, self.bz.as_slice(), y, bv),
+                2 => bl.reduce::<2>(gh, y, bv),
+                _ => bl.reduce::<3>(gh, y, bv),
             }
         }
         // in the factors' row order
@@ -1108,11 +1100,9 @@ impl ReducedLu {
                     _ => bl.back_substitute::<3>(bv, y),
                 }
             }
-            for i in 0..nq {
-                k[nq + i] = bv[i];
-                k[i] = r[i] + gh * bv[i];
+            for ((kq, &rq), &xv) in kq.iter_mut().zip(rq).zip(bv.iter()) {
+                *kq = rq + gh * xv;
             }
-            k[2 * nq..].copy_from_slice(y);
         } else {
             k.iter_mut().for_each(|v| *v = f64::NAN);
         }
@@ -1158,13 +1148,15 @@ impl Block {
         }
     }
 
-    /// The block's part of the reduction of a right-hand side: `y = R_zz^-1 b_z` on its states, and `- R_vz y`
-    /// added into `b_v`.
-    fn reduce<const N: usize>(&self, gh: f64, bz: &[f64], y: &mut [f64], bv: &mut [f64]) {
+    /// The block's part of the reduction of a right-hand side: `y = R_zz^-1 b_z` on its states (in place of b_z),
+    /// and `- R_vz y` added into `b_v`.
+    fn reduce<const N: usize>(&self, gh: f64, y: &mut [f64], bv: &mut [f64]) {
         let o = self.o;
+        let mut bz = [0.0; N];
+        bz.copy_from_slice(&y[o..o + N]);
         let mut yb = [0.0; N];
         for (a, ya) in yb.iter_mut().enumerate() {
-            *ya = (0..N).map(|c| self.zinv[(a, c)] * bz[o + c]).sum();
+            *ya = (0..N).map(|c| self.zinv[(a, c)] * bz[c]).sum();
         }
         y[o..o + N].copy_from_slice(&yb);
         for (&i, c) in self.rows.iter().zip(&self.c) {
