@@ -919,6 +919,17 @@ mod tests {
         ];
         let runs_started = AtomicUsize::new(0);
         let runs_stopped = AtomicUsize::new(0);
+        let summary = |s: &Searched| {
+            (
+                s.runs
+                    .iter()
+                    .map(|r| (r.speed_m_s, r.hunting))
+                    .collect::<Vec<_>>(),
+                s.speeds_tried.clone(),
+                s.hunting,
+                s.stable,
+            )
+        };
         for (name, hunts) in &patterns {
             let run = |v: f64| {
                 // hunting runs are the long ones, as in the wagon's searches; a run looks at its stop flag as it
@@ -933,17 +944,6 @@ mod tests {
                     std::thread::sleep(std::time::Duration::from_micros(10));
                 }
                 fake(v, hunts(v))
-            };
-            let summary = |s: &Searched| {
-                (
-                    s.runs
-                        .iter()
-                        .map(|r| (r.speed_m_s, r.hunting))
-                        .collect::<Vec<_>>(),
-                    s.speeds_tried.clone(),
-                    s.hunting,
-                    s.stable,
-                )
             };
             // the tolerance of case 4.4, and none at all (rounds until the floats' spacing ends them)
             for tol in [0.25, 0.0] {
@@ -1012,17 +1012,7 @@ mod tests {
                 .collect();
             let alone: Vec<_> = specs
                 .iter()
-                .map(|sp| {
-                    let r = search_in_rounds(sp.grid, tol, &|v| (sp.run)(v), None);
-                    (
-                        r.runs
-                            .iter()
-                            .map(|r| (r.speed_m_s, r.hunting))
-                            .collect::<Vec<_>>(),
-                        r.hunting,
-                        r.stable,
-                    )
-                })
+                .map(|sp| summary(&search_in_rounds(sp.grid, tol, &|v| (sp.run)(v), None)))
                 .collect();
             for threads in [1, 2, 4] {
                 let pool = rayon::ThreadPoolBuilder::new()
@@ -1032,16 +1022,7 @@ mod tests {
                 let together: Vec<_> = pool
                     .install(|| searches(&specs, true))
                     .iter()
-                    .map(|r| {
-                        (
-                            r.runs
-                                .iter()
-                                .map(|r| (r.speed_m_s, r.hunting))
-                                .collect::<Vec<_>>(),
-                            r.hunting,
-                            r.stable,
-                        )
-                    })
+                    .map(summary)
                     .collect();
                 for ((name, _), (a, b)) in patterns.iter().zip(alone.iter().zip(&together)) {
                     assert_eq!(

@@ -81,9 +81,9 @@ pub fn critical_speed(
     // the pairs' searches at the same time, in one scheduler (each one's runs as when alone, so the results are the
     // same): a search's rounds wait for their longest run, and the other pair's runs fill the cores meanwhile; a
     // free core goes to the search with the most work left (`nonlinear::nonlinear_critical_speeds`). Measured on
-    // case 4.4 (2 cores, 3 interleaved rounds): 5.95-6.04 s against 6.53-6.57 s with each search on the threads it
-    // started on (an earlier session measured the pairs at once against one after the other: 5.3 s against
-    // 6.5-6.9 s)
+    // case 4.4 (2 cores, 3 interleaved rounds), with the rounds' order of `nonlinear::plan`: 5.95-6.04 s against
+    // 6.53-6.57 s with each search on the threads it started on (an earlier session measured the pairs at once
+    // against one after the other: 5.3 s against 6.5-6.9 s)
     let bars: Vec<indicatif::ProgressBar> = sc
         .adapter_pairs
         .iter()
