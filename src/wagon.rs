@@ -147,7 +147,8 @@ pub struct Wagon {
     w_energy: Box<[f64; gen::energy::N_WORK]>,
     params: Params,
     /// the fixed-model build (`generated/src/wagon/fixed_loaded`, the parameters folded into constants) is used
-    /// for [`Wagon::forces`], [`Wagon::elements`] and [`Wagon::elements_jac`]: the parameters equal its values
+    /// for [`Wagon::forces`], [`Wagon::elements`], [`Wagon::elements_jac`] and [`Wagon::forces_elements`]: the
+    /// parameters equal its values
     fixed: bool,
     /// a step `dp` in parameter space taken to first order (see [`Wagon::set_param_tangent`]), and whether the
     /// fixed-model build was selected before it
