@@ -799,11 +799,22 @@ impl TableInterp {
         // one basis for all the columns (what `hermite` takes for each)
         let hh = self.xs[i + 1] - self.xs[i];
         let basis = HermiteBasis::new(hh, (y - self.xs[i]) / hh);
-        let c = |k: usize| {
-            let (ys, ms) = (&self.cols[k].0, &self.cols[k].1);
-            basis.eval([ys[i], ys[i + 1]], [ms[i], ms[i + 1]])
-        };
-        let side = |o: usize| SideValues {
+        Ok(Interpolated {
+            yaw_slopes: YawSlopes::default(),
+            roll: self.column_at(&basis, i, 0),
+            z: self.column_at(&basis, i, 1),
+            left: self.side_at(&basis, i, 2),
+            right: self.side_at(&basis, i, 2 + SIDE_COLS),
+        })
+    }
+}
+
+impl TableInterp {
+    /// One side's columns from `o` in interval `i` at the point of `basis`.
+    #[inline(always)]
+    fn side_at(&self, basis: &HermiteBasis, i: usize, o: usize) -> SideValues {
+        let c = |k: usize| self.column_at(basis, i, k);
+        SideValues {
             radius: c(o),
             angle: c(o + 1),
             a: c(o + 2),
@@ -811,14 +822,14 @@ impl TableInterp {
             approach: c(o + 4),
             y: c(o + 5),
             x: c(o + 6),
-        };
-        Ok(Interpolated {
-            yaw_slopes: YawSlopes::default(),
-            roll: c(0),
-            z: c(1),
-            left: side(2),
-            right: side(2 + SIDE_COLS),
-        })
+        }
+    }
+
+    /// Column `k`'s value and slope in interval `i` at the point of `basis`.
+    #[inline(always)]
+    fn column_at(&self, basis: &HermiteBasis, i: usize, k: usize) -> (f64, f64) {
+        let (ys, ms) = (&self.cols[k].0, &self.cols[k].1);
+        basis.eval([ys[i], ys[i + 1]], [ms[i], ms[i + 1]])
     }
 }
 
