@@ -393,9 +393,8 @@ pub struct SmallLu {
     /// per block row, the column blocks left of the diagonal in the factors
     l_row_blocks: Vec<usize>,
     l_row_blocks_start: Vec<usize>,
-    /// the block pattern, `nb x nb`: per block, its entries' bits but the sign, or-ed, and 1 for fill (zero: the
-    /// block stays zero)
-    block_bits: Vec<u64>,
+    /// the block pattern, `nb x nb`: whether each block can be non-zero in the factors (an entry or fill)
+    block_nz: Vec<bool>,
 }
 
 impl SmallLu {
@@ -419,7 +418,7 @@ impl SmallLu {
             l_blocks_start: Vec::with_capacity(n + 1),
             l_row_blocks: Vec::with_capacity(n * n),
             l_row_blocks_start: Vec::with_capacity(n + 1),
-            block_bits: Vec::with_capacity(n * n),
+            block_nz: Vec::with_capacity(n * n),
         }
     }
 
@@ -480,7 +479,7 @@ impl SmallLu {
     pub fn factorise_in_block_pattern<const B: usize>(&mut self) -> bool {
         let n = self.n;
         assert!(
-            B > 0 && n.is_multiple_of(B) && self.block_bits.len() == (n / B) * (n / B),
+            B > 0 && n.is_multiple_of(B) && self.block_nz.len() == (n / B) * (n / B),
             "blocks of {B} in a matrix of {n}, their pattern set"
         );
         let nb = n / B;
@@ -556,13 +555,13 @@ impl SmallLu {
     fn block_pattern(&mut self, bs: usize) {
         let n = self.n;
         let nb = n / bs;
-        // per block, the bits of its entries but the sign, or-ed: zero only if every entry is +0 or -0
-        self.block_bits.clear();
-        self.block_bits.resize(nb * nb, 0);
+        // a block is zero only if every entry is +0 or -0
+        self.block_nz.clear();
+        self.block_nz.resize(nb * nb, false);
         for (i, row) in self.a.chunks_exact(n).enumerate() {
-            let bits = &mut self.block_bits[(i / bs) * nb..(i / bs + 1) * nb];
-            for (b, seg) in bits.iter_mut().zip(row.chunks_exact(bs)) {
-                *b |= seg.iter().fold(0u64, |acc, v| acc | (v.to_bits() << 1));
+            let nz = &mut self.block_nz[(i / bs) * nb..(i / bs + 1) * nb];
+            for (b, seg) in nz.iter_mut().zip(row.chunks_exact(bs)) {
+                *b |= seg.iter().any(|&v| v != 0.0);
             }
         }
         self.block_fill(bs);
@@ -581,25 +580,25 @@ impl SmallLu {
             "blocks of {bs} in a matrix of {n}"
         );
         let nb = n / bs;
-        self.block_bits.clear();
-        self.block_bits.resize(nb * nb, 0);
+        self.block_nz.clear();
+        self.block_nz.resize(nb * nb, false);
         for (i, j) in entries {
-            self.block_bits[(i / bs) * nb + j / bs] = 1;
+            self.block_nz[(i / bs) * nb + j / bs] = true;
         }
         self.block_fill(bs);
     }
 
-    /// The fill of the block pattern in `block_bits` and its lists.
+    /// The fill of the block pattern in `block_nz` and its lists.
     fn block_fill(&mut self, bs: usize) {
         let nb = self.n / bs;
-        // the fill: a block's bits made non-zero once the blocks it is updated from are
-        let nz = &mut self.block_bits;
+        // the fill: a block is made non-zero once the blocks it is updated from are
+        let nz = &mut self.block_nz;
         for kb in 0..nb {
             for ib in kb + 1..nb {
-                if nz[ib * nb + kb] != 0 {
+                if nz[ib * nb + kb] {
                     for jb in kb + 1..nb {
-                        if nz[kb * nb + jb] != 0 {
-                            nz[ib * nb + jb] |= 1;
+                        if nz[kb * nb + jb] {
+                            nz[ib * nb + jb] = true;
                         }
                     }
                 }
@@ -616,11 +615,11 @@ impl SmallLu {
         self.l_row_blocks_start.push(0);
         for kb in 0..nb {
             self.u_blocks
-                .extend((kb + 1..nb).filter(|&jb| self.block_bits[kb * nb + jb] != 0));
+                .extend((kb + 1..nb).filter(|&jb| self.block_nz[kb * nb + jb]));
             self.l_blocks
-                .extend((kb + 1..nb).filter(|&ib| self.block_bits[ib * nb + kb] != 0));
+                .extend((kb + 1..nb).filter(|&ib| self.block_nz[ib * nb + kb]));
             self.l_row_blocks
-                .extend((0..kb).filter(|&jb| self.block_bits[kb * nb + jb] != 0));
+                .extend((0..kb).filter(|&jb| self.block_nz[kb * nb + jb]));
             self.u_blocks_start.push(self.u_blocks.len());
             self.l_blocks_start.push(self.l_blocks.len());
             self.l_row_blocks_start.push(self.l_row_blocks.len());

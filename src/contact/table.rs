@@ -807,9 +807,7 @@ impl TableInterp {
             right: self.side_at(&basis, i, 2 + SIDE_COLS),
         })
     }
-}
 
-impl TableInterp {
     /// One side's columns from `o` in interval `i` at the point of `basis`.
     #[inline(always)]
     fn side_at(&self, basis: &HermiteBasis, i: usize, o: usize) -> SideValues {

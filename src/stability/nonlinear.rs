@@ -309,20 +309,15 @@ fn plan(
     out
 }
 
-/// One search of [`search_ahead`]: its grid, tolerance, runs, and what to call as a run of it starts.
-struct Ahead<'a> {
-    grid: &'a [f64],
-    tolerance: f64,
-    run: &'a (dyn Fn(f64) -> HuntRun + Sync),
-    started: &'a (dyn Fn() + Sync),
-}
-
 /// The searches of [`nonlinear_critical_speed`] run ahead of their outcomes, several at once (the friction pairs
 /// of a case) on the threads of the pool: workers (as many as the pool has threads) take the first speed of a
 /// search's [`plan`] not taken, and a run that drops out of its plan as outcomes come in is stopped at its next
-/// step ([`crate::interrupt::run_cancellable`]) and forgotten. A free worker serves the search with the most runs
-/// of its plan not yet known (running or not; ties: the first search): by the plan's own guess that every such run
-/// hunts, that search has the most work left, and its hunting runs, the long ones, start first. Before, each
+/// step ([`crate::interrupt::run_cancellable`]) and forgotten; `started[k]` is called as a run of search k starts.
+/// A free worker serves the search with the most work left (ties: the first search): its plan's runs not yet known
+/// (running or not), each counted as long as its hunting runs so far, or before it has one as long as the longest
+/// of the other searches'. By the plan's own guess every such run hunts, so the search with the long hunting runs
+/// ahead starts them first. Counting the runs alone, without their durations, served case 4.4's softer pair's
+/// four short runs before the other pair's last two long ones (6.67-6.96 s against 5.95-6.04 s). Before, each
 /// search kept the threads it had started on: in case 4.4 the softer pair's short runs (0.2-0.5 s) held a core
 /// while the other pair's hunting runs (2.1-2.2 s) waited for it. Within a search, its grid's lowest running
 /// speed puts the rounds below it before the grid speeds above it once it has run longer than twice the median
@@ -333,7 +328,7 @@ struct Ahead<'a> {
 /// another in. When every speed of a plan is known, the plan is its search's true path, and the runs are read
 /// from it as the search one round after the other reads them: the same runs and the same result on any number of
 /// threads, alone or with other searches.
-fn search_ahead(searches: &[Ahead<'_>]) -> Vec<Vec<HuntRun>> {
+fn search_ahead(searches: &[SearchSpec<'_>], started: &[&(dyn Fn() + Sync)]) -> Vec<Vec<HuntRun>> {
     use std::collections::HashMap;
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::{Arc, Mutex};
@@ -413,7 +408,8 @@ fn search_ahead(searches: &[Ahead<'_>]) -> Vec<Vec<HuntRun>> {
     fn worker<'s>(
         s: &rayon::Scope<'s>,
         state: &'s Mutex<State>,
-        searches: &'s [Ahead<'s>],
+        searches: &'s [SearchSpec<'s>],
+        started: &'s [&'s (dyn Fn() + Sync)],
         plan_of: &'s (impl Fn(usize, &One) -> Vec<f64> + Sync),
         max_workers: usize,
     ) {
@@ -431,11 +427,11 @@ fn search_ahead(searches: &[Ahead<'_>]) -> Vec<Vec<HuntRun>> {
                     .insert(v.to_bits(), (Arc::clone(&flag), std::time::Instant::now()));
                 if more && st.workers < max_workers {
                     st.workers += 1;
-                    s.spawn(move |s| worker(s, state, searches, plan_of, max_workers));
+                    s.spawn(move |s| worker(s, state, searches, started, plan_of, max_workers));
                 }
                 (k, v, flag)
             };
-            (searches[k].started)();
+            (started[k])();
             log::debug!("search {k}: {v:.3} m/s starts");
             let r = crate::interrupt::run_cancellable(&flag, || (searches[k].run)(v));
             log::debug!(
@@ -474,7 +470,7 @@ fn search_ahead(searches: &[Ahead<'_>]) -> Vec<Vec<HuntRun>> {
     }
     rayon::scope(|s| {
         locked(&state).workers = 1;
-        worker(s, &state, searches, &plan_of, max_workers);
+        worker(s, &state, searches, started, &plan_of, max_workers);
     });
     let st = state.into_inner().unwrap_or_else(|e| e.into_inner());
     // every speed of each plan is known now: the plan is the search's true path; its runs in the order the search
@@ -546,17 +542,8 @@ fn searches(specs: &[SearchSpec<'_>], lookahead: bool) -> Vec<Searched> {
             }) as Box<dyn Fn() + Sync + '_>
         })
         .collect();
-    let aheads: Vec<Ahead<'_>> = specs
-        .iter()
-        .zip(&started)
-        .map(|(sp, st)| Ahead {
-            grid: sp.grid,
-            tolerance: sp.tolerance,
-            run: sp.run,
-            started: &**st,
-        })
-        .collect();
-    let all_runs = search_ahead(&aheads);
+    let started: Vec<&(dyn Fn() + Sync)> = started.iter().map(|f| &**f).collect();
+    let all_runs = search_ahead(specs, &started);
     specs
         .iter()
         .zip(all_runs)
