@@ -314,6 +314,32 @@ fn a_printed_case_loads_as_the_built_in_one() {
     assert!(err.contains("4.9") && err.contains("4.4-1067"), "{err}");
 }
 
+/// `critical-speed --method nonlinear --ramp` with the branches locked at the default rtol warns that its ramp-down
+/// is not accurate (measured: case 4.4's hunting died 3.3 m/s early, docs/performance.md); unlocked it does not.
+/// A search over 30-31 m/s keeps the runs few.
+#[test]
+fn a_locked_ramp_down_warns() {
+    let d = tmp("ramp_lock");
+    let warned = |name: &str, flags: &[&str]| -> bool {
+        let st = bin()
+            .args(["critical-speed", "4.4", "--method", "nonlinear", "--ramp"])
+            .args(["--v-min", "30", "--v-max", "31", "--v-step", "1"])
+            .args(flags)
+            .arg("--out")
+            .arg(d.join(name))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert!(st.status.success(), "{err}");
+        err.contains("ramp-down with the friction laws' branches locked")
+    };
+    assert!(
+        warned("l", &["--lock-modes"]),
+        "no warning for a locked ramp-down"
+    );
+    assert!(!warned("u", &[]), "a warning for the unlocked ramp-down");
+}
+
 /// `run --lock-modes`, the scenario's `[integrator] lock_modes = true` and `--no-lock-modes` choose the
 /// integration: locked by the flag or by the scenario gives the same steps, and `--no-lock-modes` on the locked
 /// scenario gives the unlocked run's (case 4.4's first 30 m, its first pair at 23 m/s; `summary.json`'s step

@@ -78,6 +78,19 @@ pub fn critical_speed(
         });
     }
     let opts = options(sc);
+    if ramp && opts.lock_modes && sc.rtol > 5e-4 {
+        // measured (docs/performance.md, ninth session): case 4.4 with 0.4/0.3, hunting dies at 30.4 m/s locked
+        // against 27.1 m/s unlocked at rtol 1e-3 (30.6 against 27.9 at 2e-3), and at 26.6-26.9 m/s for both at
+        // rtol 5e-4 and 1e-4
+        log::warn!(
+            "case {}: the ramp-down with the friction laws' branches locked ([integrator] lock_modes) is not \
+             accurate at rtol {:e}: in case 4.4 its hunting died 3.3 m/s above the unlocked ramp's at rtol 1e-3 \
+             (both agree within 0.2 m/s at 5e-4 and 1e-4); run it with --no-lock-modes or an rtol of 5e-4 or \
+             less",
+            sc.case,
+            sc.rtol
+        );
+    }
     let table = crate::simulate::scenario_table(sc)?;
     let st = sc.stability;
     let n_grid = crate::stability::speed_grid(st.v_min, st.v_max, st.v_step).len();
