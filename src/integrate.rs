@@ -59,7 +59,9 @@ pub struct Options {
     /// limit, a wedge slope's holding or sliding, the clearance stops, the wheel/rail contact); the switch times
     /// carry an error of up to a step, which shrinks with the step but is not controlled by the tolerance. Off by
     /// default (measured in docs/performance.md: fewer steps and rejections in every case, the same accuracy in case
-    /// 4.2, and in case 4.1 a larger difference in a wheel's load; it changes every result of the friction cases).
+    /// 4.2, and in case 4.1 a larger difference in a wheel's load; it changes every result of the friction cases;
+    /// and at rtol 1e-3 case 4.4's ramp-down loses its hysteresis, hunting dying at 30.4 m/s against 27.1 m/s
+    /// unlocked, which `study::nonlinear::critical_speed` warns of).
     pub lock_modes: bool,
 }
 

@@ -223,7 +223,8 @@ pub struct RunArgs {
 pub struct LockArgs {
     /// lock the friction laws' branches (slip, or stick / static limit) over each step: a step's later stages take
     /// the branches of its start, so that a switch takes effect at the step's end instead of cutting the step (as the
-    /// scenario's `[integrator] lock_modes = true`; measured in docs/performance.md)
+    /// scenario's `[integrator] lock_modes = true`; measured in docs/performance.md; not for `--ramp` at an rtol
+    /// above 5e-4, where the ramp-down loses its hysteresis)
     #[arg(long, conflicts_with = "no_lock_modes")]
     pub lock_modes: bool,
     /// take each element's own branch in every stage, also where the scenario locks them
