@@ -23,6 +23,7 @@
 use crate::layout::{state_name, N_DOF};
 use crate::system::{System, SystemError, FRICTION_BLOCKS, N_X};
 use nalgebra::{DMatrix, DVector};
+use std::ops::ControlFlow;
 use std::time::Instant;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -1484,7 +1485,9 @@ impl Ros2 {
     /// Integrates from t0 to t1, calling `observe(t, x, p)` at t0 and every `dt_out` (states interpolated linearly
     /// inside a step, after [`Problem::rhs_for_output`] for that state). Returns the statistics (also in
     /// [`Ros2::stats`], which holds those until the failure when it fails; everything observed until then has been
-    /// handed out). The adaptive mode may end a little beyond t1 (see [`Ros2::time`]).
+    /// handed out). The adaptive mode may end a little beyond t1 (see [`Ros2::time`]). The output times are
+    /// t0 + dt_out + dt_out + ... (summed) up to t1; the last of them within 1e-12 s of t1 may be left out, so the
+    /// last output is at one of [`last_output_times`].
     pub fn integrate<P: Problem>(
         &mut self,
         p: &mut P,
@@ -1492,7 +1495,26 @@ impl Ros2 {
         t0: f64,
         t1: f64,
         dt_out: f64,
-        observe: impl FnMut(f64, &[f64], &P),
+        mut observe: impl FnMut(f64, &[f64], &P),
+    ) -> Result<Stats, IntegrationError> {
+        self.integrate_until(p, x, t0, t1, dt_out, |t, x, p| {
+            observe(t, x, p);
+            ControlFlow::Continue(())
+        })
+    }
+
+    /// As [`Ros2::integrate`], but `observe` may end the integration early by returning `Break`: the step that
+    /// holds that output is completed (its later outputs are not observed) and the integration returns Ok, with
+    /// `x` at that step's end ([`Ros2::time`]). For a run whose outcome is decided before its end (a nonlinear
+    /// critical-speed run that is certain to hunt, `stability::nonlinear::hunt_run`).
+    pub fn integrate_until<P: Problem>(
+        &mut self,
+        p: &mut P,
+        x: &mut [f64],
+        t0: f64,
+        t1: f64,
+        dt_out: f64,
+        observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
     ) -> Result<Stats, IntegrationError> {
         let start = Instant::now();
         self.stats = Stats::default();
@@ -1509,7 +1531,7 @@ impl Ros2 {
         t0: f64,
         t1: f64,
         dt_out: f64,
-        mut observe: impl FnMut(f64, &[f64], &P),
+        mut observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
     ) -> Result<(), IntegrationError> {
         let opts = self.opts;
         let (st, t_state) = (&mut self.stats, &mut self.t);
@@ -1560,7 +1582,9 @@ impl Ros2 {
         // the first output
         locked(p, record, |p| p.rhs_for_output(t, x, &mut f0))?;
         st.rhs_evals += 1;
-        observe(t, x, p);
+        if observe(t, x, p).is_break() {
+            return Ok(());
+        }
         next_out += dt_out;
         let mut fresh_f0 = true;
         let mut consecutive_rejects = 0usize;
@@ -1716,11 +1740,12 @@ impl Ros2 {
             };
             if accept {
                 // accepted: outputs inside the step
-                while next_out <= t + hf + 1e-12 && next_out <= t1 + 1e-12 {
+                let mut stop = false;
+                while !stop && next_out <= t + hf + 1e-12 && next_out <= t1 + 1e-12 {
                     let a = (next_out - t) / hf;
                     let xo: Vec<f64> = (0..n).map(|i| x[i] + a * (ynew[i] - x[i])).collect();
                     if p.rhs_for_output(next_out, &xo, &mut tmp).is_ok() {
-                        observe(next_out, &xo, p);
+                        stop = observe(next_out, &xo, p).is_break();
                     }
                     next_out += dt_out;
                 }
@@ -1745,6 +1770,9 @@ impl Ros2 {
                         component: p.component_name(i),
                         value: *v,
                     });
+                }
+                if stop {
+                    return Ok(());
                 }
                 let fac = (0.8 * err.max(1e-10).powf(expo)).clamp(0.2, 2.0);
                 // keep the factorised step unless it should grow by half or shrink: a new h costs a factorisation
@@ -1791,6 +1819,23 @@ fn locked<P: Problem, R>(p: &mut P, mode: LockMode, f: impl FnOnce(&mut P) -> R)
     let r = f(p);
     p.lock_modes(LockMode::Off);
     r
+}
+
+/// The output times that can be the last of [`Ros2::integrate`] from t0 to t1 every `dt_out`: the last sum
+/// t0 + dt_out + ... at or below t1 + 1e-12, and the one before it (the last is left out where it falls within
+/// 1e-12 s beyond the end of the integration's last step). Both are t0 when t1 < t0 + dt_out.
+pub fn last_output_times(t0: f64, t1: f64, dt_out: f64) -> [f64; 2] {
+    if !(dt_out > 0.0 && t1.is_finite()) {
+        return [t0, t0];
+    }
+    // the integrator's own sum, term by term, so that the times are its times bit for bit
+    let (mut before, mut last, mut next) = (t0, t0, t0 + dt_out);
+    while next <= t1 + 1e-12 {
+        before = last;
+        last = next;
+        next += dt_out;
+    }
+    [before, last]
 }
 
 /// Integrates `p` from t0 to t1 with [`Ros2`] (see [`Ros2::integrate`]); the statistics are lost on failure (use

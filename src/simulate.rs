@@ -231,11 +231,19 @@ pub fn run_variant(
     opts: &Options,
     progress: Option<&indicatif::ProgressBar>,
 ) -> RunOutcome {
-    run_variant_at(sc, pair, sc.speed, None, table, distance, opts, progress)
+    run_variant_at(
+        sc, pair, sc.speed, None, table, distance, opts, progress, None,
+    )
 }
 
+/// A rule that may end a run before its distance: called with the history after each output sample and the track
+/// positions of the two samples that can be the full run's last ([`crate::integrate::last_output_times`]);
+/// true ends the run there (its summary's `distance_m` is then the distance run).
+pub type StopRule<'a> = &'a dyn Fn(&History, [f64; 2]) -> bool;
+
 /// As [`run_variant`] at `speed` (m/s) instead of the scenario's, optionally decelerating along `ramp` (then
-/// the run ends at `distance` or when the ramp reaches its final speed, whichever comes first).
+/// the run ends at `distance` or when the ramp reaches its final speed, whichever comes first), and ending where
+/// `stop` says so.
 #[allow(clippy::result_large_err, clippy::too_many_arguments)] // as run_variant
 pub fn run_variant_at(
     sc: &Scenario,
@@ -246,6 +254,7 @@ pub fn run_variant_at(
     distance: f64,
     opts: &Options,
     progress: Option<&indicatif::ProgressBar>,
+    stop: Option<StopRule<'_>>,
 ) -> RunOutcome {
     let mut cfg = system_config(sc, pair, table);
     cfg.speed = speed;
@@ -347,8 +356,12 @@ pub fn run_variant_at(
         );
     }
     let dt_out = sc.output_interval / speed;
+    let last_times = crate::integrate::last_output_times(0.0, duration, dt_out);
+    // the track positions of the samples that can be the last, once the system is there to give them
+    let mut last_s: Option<[f64; 2]> = None;
+    let mut stopped = false;
     let mut ros2 = Ros2::new(*opts);
-    let res = ros2.integrate(&mut sys, &mut x, 0.0, duration, dt_out, |t, x, s| {
+    let res = ros2.integrate_until(&mut sys, &mut x, 0.0, duration, dt_out, |t, x, s| {
         let o = &s.observed;
         let mut row = Vec::with_capacity(hist.header.len());
         row.push(t);
@@ -403,7 +416,20 @@ pub fn run_variant_at(
         if let Some(p) = progress {
             p.set_position(s.distance(t).max(0.0) as u64);
         }
+        if let Some(rule) = stop {
+            let ends = *last_s.get_or_insert_with(|| last_times.map(|tl| s.distance(tl)));
+            if rule(&hist, ends) {
+                stopped = true;
+                return std::ops::ControlFlow::Break(());
+            }
+        }
+        std::ops::ControlFlow::Continue(())
     });
+    if stopped {
+        if let (Some(first), Some(last)) = (hist.rows.first(), hist.rows.last()) {
+            summary.distance_m = last[1] - first[1];
+        }
+    }
     // the statistics until the failure too
     fill_summary(&mut summary, &ros2.stats(), &hist, &names, &wedges, &sys);
     match res {

@@ -791,3 +791,63 @@ fn a_cancelled_integration_stops_at_its_next_step() {
     // the flag belongs to the thread that runs the computation: outside it, nothing is asked for
     assert!(!threepiece::interrupt::requested());
 }
+
+/// The output times and an early end: a damped oscillator integrated adaptively over spans that are and are not
+/// whole multiples of the output interval. Every output is at the running sum t0 + dt + dt + ..., the last one at
+/// one of `last_output_times`; `integrate_until` stopped at its k-th output observes k outputs, returns Ok and
+/// leaves the state at the end of the step that held that output (`Ros2::time`), where it agrees with the exact
+/// solution to the tolerance.
+#[test]
+fn output_times_and_an_early_end() {
+    use std::ops::ControlFlow;
+    use threepiece::integrate::last_output_times;
+    let osc = || Oscillator {
+        zeta: 0.05,
+        omega: 20.0,
+        jac: Jac::Exact,
+    };
+    for (t1, dt) in [
+        (1.0, 0.1),
+        (0.3, 0.1),
+        (0.95, 0.1),
+        (9.375, 0.25 / 32.0),
+        (0.05, 0.1),
+    ] {
+        let mut times = Vec::new();
+        let mut x = vec![1.0, 0.0];
+        Ros2::new(Options::default())
+            .integrate(&mut osc(), &mut x, 0.0, t1, dt, |t, _, _| times.push(t))
+            .unwrap();
+        let mut sum = 0.0;
+        for &t in &times {
+            assert_eq!(t, sum, "an output off the running sum (t1 {t1}, dt {dt})");
+            sum += dt;
+        }
+        let last = *times.last().unwrap();
+        assert!(
+            last_output_times(0.0, t1, dt).contains(&last),
+            "t1 {t1}, dt {dt}: last output at {last}, not one of {:?}",
+            last_output_times(0.0, t1, dt)
+        );
+    }
+    let mut seen = Vec::new();
+    let mut x = vec![1.0, 0.0];
+    let mut ros2 = Ros2::new(Options::default());
+    ros2.integrate_until(&mut osc(), &mut x, 0.0, 1.0, 0.1, |t, _, _| {
+        seen.push(t);
+        if seen.len() == 4 {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    })
+    .unwrap();
+    assert_eq!(seen.len(), 4, "{seen:?}");
+    let t_end = ros2.time();
+    assert!(t_end >= seen[3] && t_end < 1.0, "stopped at {t_end}");
+    let exact = osc().exact(t_end);
+    assert!(
+        (x[0] - exact[0]).abs() < 1e-2 && (x[1] - exact[1]).abs() < 0.2,
+        "x {x:?}, exact {exact:?} at {t_end}"
+    );
+}

@@ -483,6 +483,170 @@ fn hunting_criterion_on_exact_histories() {
     assert!(!hunt && a == 0.0, "an offset is no oscillation");
 }
 
+/// The early verdict against the criterion it stands for: on constructed histories (every 0.25 m to 300 m, as
+/// case 4.4's runs) of oscillations that grow, decay, die or set in at places around the two windows, with
+/// amplitudes about the 4 mm threshold, `hunting_certain` on a prefix is true only where `judge` on the whole
+/// history calls it hunting, for either of the two ends the rule is given; and it does decide the sustained
+/// limit cycles, about a cycle into the last window. The property must hold for every signal, so the signals are
+/// many and meant to sit on the criterion's edges (an amplitude just at 80 % of the window before's, a cycle that
+/// dies inside the last window).
+#[test]
+fn an_early_hunting_verdict_is_the_whole_runs() {
+    use threepiece::simulate::History;
+    use threepiece::stability::nonlinear::{hunting_certain, judge};
+    let sc = Scenario::load("4.4").unwrap();
+    let header = vec!["t_s".to_string(), "s_m".into(), "wheelset_1_y_m".into()];
+    let history = |f: &dyn Fn(f64) -> f64, n: usize| History {
+        header: header.clone(),
+        rows: (0..=n)
+            .map(|k| {
+                let s = 0.25 * k as f64;
+                vec![s / 30.0, s, f(s)]
+            })
+            .collect(),
+    };
+    let mut seed = 20261224u64;
+    let mut rnd = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mut decided, mut hunting_full, mut checked) = (0, 0, 0);
+    for case in 0..300 {
+        // amplitude a0 up to s_change, then a1 (a jump, a ramp or an exponential change), at a wavelength of 7-15 m
+        let a0 = 1e-3 + 9e-3 * rnd();
+        let a1 = if case % 4 == 0 { a0 } else { 1e-2 * rnd() };
+        let s_change = 150.0 + 150.0 * rnd();
+        let lambda = 7.0 + 8.0 * rnd();
+        let phase = 6.3 * rnd();
+        let kind = case % 3;
+        // the same amplitude throughout (no decay after the change)
+        let sustained = case % 4 == 0 && kind != 2;
+        let f = move |s: f64| {
+            let a = if s < s_change {
+                a0
+            } else {
+                match kind {
+                    0 => a1,
+                    1 => a0 + (a1 - a0) * ((s - s_change) / 40.0).min(1.0),
+                    _ => a0 * (-(s - s_change) / 30.0).exp(),
+                }
+            };
+            a * (2.0 * std::f64::consts::PI * s / lambda + phase).sin()
+        };
+        let full = history(&f, 1200);
+        let (hunts, ..) = judge(&full, &sc);
+        hunting_full += usize::from(hunts);
+        let end = 300.0;
+        for ends in [[end, end], [end - 0.25, end]] {
+            let mut first = None;
+            // from 237.5 m (the rule needs the last window begun, at 250 m), a sample at a time
+            let mut h = history(&f, 949);
+            for n in 950..1200 {
+                h.rows.push(full.rows[n].clone());
+                if hunting_certain(&h, &sc, ends) {
+                    first.get_or_insert(n);
+                    checked += 1;
+                    assert!(
+                        hunts,
+                        "case {case}: certain at {} m, but the whole run is stable (a0 {a0:e}, a1 {a1:e}, change \
+                         at {s_change:.1} m, kind {kind})",
+                        0.25 * n as f64
+                    );
+                }
+            }
+            if let Some(n) = first {
+                decided += 1;
+                assert!(0.25 * n as f64 >= 250.0, "decided before the last window");
+            } else if sustained && a0 > 4.5e-3 {
+                // a sustained cycle above the threshold: decided within one wavelength of the last window's start
+                panic!("case {case}: a sustained {a0:e} m cycle was not decided early");
+            }
+        }
+        if sustained && a0 > 4.5e-3 {
+            let n = (950..1200)
+                .find(|&n| hunting_certain(&history(&f, n), &sc, [end, end]))
+                .unwrap();
+            assert!(
+                0.25 * n as f64 <= 250.0 + lambda + 0.25,
+                "case {case}: decided at {} m, more than a wavelength ({lambda:.1} m) into the window",
+                0.25 * n as f64
+            );
+        }
+    }
+    assert!(
+        decided > 100 && (50..250).contains(&hunting_full) && checked > decided,
+        "the signals exercise the rule on both verdicts: {decided} decided, {hunting_full} of 300 hunting"
+    );
+}
+
+/// A run stopped at its verdict on the wagon itself: case 4.4 with 0.25/0.2 at 22 m/s, which hunts. Run whole
+/// (no stop rule) and with the rule of `hunt_run`: the stopped run's history is the whole run's beginning bit for
+/// bit (the rule changes no step), it ends within the last window, the whole run is judged hunting as the rule
+/// said it would be, and the whole run's last sample is at one of the two ends the rule was given. `hunt_run`
+/// reports the stop and the verdict.
+#[test]
+fn a_run_stopped_at_its_verdict_is_the_whole_runs_beginning() {
+    use std::cell::Cell;
+    use threepiece::simulate::{run_variant_at, History};
+    use threepiece::stability::nonlinear::{hunt_run, hunting_certain, judge};
+    let sc = Scenario::load("4.4").unwrap();
+    let table = threepiece::simulate::scenario_table(&sc).unwrap();
+    let opts = threepiece::study::nonlinear::options(&sc);
+    let (pair, v) = ((0.25, 0.2), 22.0);
+    let (full, full_summary) =
+        run_variant_at(&sc, pair, v, None, &table, sc.distance, &opts, None, None).unwrap();
+    let given: Cell<Option<[f64; 2]>> = Cell::new(None);
+    let rule = |h: &History, ends: [f64; 2]| {
+        given.set(Some(ends));
+        hunting_certain(h, &sc, ends)
+    };
+    let (stopped, stopped_summary) = run_variant_at(
+        &sc,
+        pair,
+        v,
+        None,
+        &table,
+        sc.distance,
+        &opts,
+        None,
+        Some(&rule),
+    )
+    .unwrap();
+    let n = stopped.rows.len();
+    assert!(n < full.rows.len(), "the run was not stopped");
+    assert!(
+        stopped.rows[..] == full.rows[..n],
+        "the stopped run differs from the whole run's beginning"
+    );
+    let s_stop = stopped.rows[n - 1][1];
+    let s_end = full.rows.last().unwrap()[1];
+    let ends = given.get().unwrap();
+    assert!(
+        ends.contains(&s_end),
+        "the whole run ends at {s_end} m, not at one of {ends:?}"
+    );
+    let w = sc.stability.window;
+    assert!(
+        s_stop >= s_end - w && s_stop < s_end,
+        "stopped at {s_stop} m, outside the last window"
+    );
+    assert!(judge(&full, &sc).0, "the whole run is not judged hunting");
+    assert!(
+        stopped_summary.steps < full_summary.steps
+            && (stopped_summary.distance_m - (s_stop - stopped.rows[0][1])).abs() < 1e-9,
+        "steps {} against {}, distance {}",
+        stopped_summary.steps,
+        full_summary.steps,
+        stopped_summary.distance_m
+    );
+    let r = hunt_run(&sc, pair, v, &table, &opts);
+    assert!(r.hunting && r.error.is_none() && r.verdict_at_m == Some(s_stop));
+    assert_eq!(r.steps, stopped_summary.steps);
+    assert!(r.amplitude_end_mm >= 1e3 * sc.stability.hunting_amplitude);
+}
+
 /// The speed ramp: the frame's speed falls linearly to its floor, and the distance is its exact integral.
 #[test]
 fn speed_ramp_kinematics_are_exact() {

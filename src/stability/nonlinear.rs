@@ -30,6 +30,13 @@ pub struct HuntRun {
     pub steps: usize,
     /// a run that failed (flange climb out of the contact table, a numerical failure) counts as hunting
     pub error: Option<String>,
+    /// Where the run was stopped (track position of its last sample, m) because its verdict was certain: hunting
+    /// ([`hunting_certain`]; the verdict of the whole run, which the rest could not change). `amplitude_end_mm` is
+    /// then the amplitude of the part of the last window run, a lower bound of the whole window's,
+    /// `amplitude_before_mm` the window before's (the larger of the two ends the run can have), and `freq_hz` is
+    /// taken over the last window's length of the run. None: run to its end.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verdict_at_m: Option<f64>,
 }
 
 /// Half peak-to-peak amplitude and zero-crossing frequency of `y` over the samples with `s` in [a, b).
@@ -79,7 +86,43 @@ pub fn judge(hist: &History, sc: &Scenario) -> (bool, f64, f64, f64) {
     (hunting, a_end, a_before, f)
 }
 
-/// Simulates `sc` with adapter pair `pair` at `speed` over its distance and judges it.
+/// Whether a run is certain to be judged hunting by [`judge`] at its end, from its history `hist` so far and the
+/// track positions `ends` of the two samples that can be its last: true once the run is past both ends' window
+/// boundaries (`end - window`), before either end, and the part of the last window it has run already has an
+/// amplitude of at least the threshold and of 80 % of the window before's, for either end. The amplitude of a
+/// window is half its peak-to-peak: over more samples it can only grow, so the whole last window meets the
+/// criterion too, and the window before is complete. A run that fails later counts as hunting as well. So the
+/// verdict is the whole run's, for the cost of the run up to here: a hunting run in case 4.4 is decided about a
+/// cycle after its last window begins (about 255 m of 300 m). A stable verdict is never certain early: the last
+/// window's amplitude may still grow. (The one case not covered: an output sample left out because its own
+/// right-hand side failed, at the last output time, where the step's did not.)
+pub fn hunting_certain(hist: &History, sc: &Scenario, ends: [f64; 2]) -> bool {
+    let col = |name: &str| hist.header.iter().position(|h| h == name);
+    let (Some(is), Some(it), Some(iy)) = (col("s_m"), col("t_s"), col("wheelset_1_y_m")) else {
+        return false;
+    };
+    let Some(now) = hist.rows.last().map(|r| r[is]) else {
+        return false;
+    };
+    let w = sc.stability.window;
+    let (lo_end, hi_end) = (ends[0].min(ends[1]), ends[0].max(ends[1]));
+    if !(now >= hi_end - w && now < lo_end) {
+        return false;
+    }
+    let s: Vec<f64> = hist.rows.iter().map(|r| r[is]).collect();
+    let t: Vec<f64> = hist.rows.iter().map(|r| r[it]).collect();
+    let y: Vec<f64> = hist.rows.iter().map(|r| r[iy]).collect();
+    // the samples of the last window so far, which are in it for either end
+    let (a_last, _) = window_stats(&s, &t, &y, hi_end - w, hi_end + 1.0);
+    let a_before = [lo_end, hi_end]
+        .map(|e| window_stats(&s, &t, &y, e - 2.0 * w, e - w).0)
+        .into_iter()
+        .fold(0.0f64, f64::max);
+    a_last >= sc.stability.hunting_amplitude && a_last >= 0.8 * a_before
+}
+
+/// Simulates `sc` with adapter pair `pair` at `speed` over its distance and judges it; a run is stopped where
+/// its verdict is certain ([`hunting_certain`], `verdict_at_m`).
 pub fn hunt_run(
     sc: &Scenario,
     pair: (f64, f64),
@@ -87,10 +130,51 @@ pub fn hunt_run(
     table: &ContactTable,
     opts: &Options,
 ) -> HuntRun {
-    let res = run_variant_at(sc, pair, speed, None, table, sc.distance, opts, None);
+    // the ends the rule saw when it stopped the run
+    let decided: std::cell::Cell<Option<[f64; 2]>> = std::cell::Cell::new(None);
+    let rule = |h: &History, ends: [f64; 2]| {
+        let certain = hunting_certain(h, sc, ends);
+        if certain {
+            decided.set(Some(ends));
+        }
+        certain
+    };
+    let res = run_variant_at(
+        sc,
+        pair,
+        speed,
+        None,
+        table,
+        sc.distance,
+        opts,
+        None,
+        Some(&rule),
+    );
     let (hist, summary, error) = outcome(res);
     let error = error.map(|e| e.to_string());
-    let (hunting, a_end, a_before, f) = judge(&hist, sc);
+    let verdict_at_m = decided
+        .get()
+        .and(hist.column("s_m"))
+        .and_then(|s| s.last().copied());
+    let (hunting, a_end, a_before, f) = match (decided.get(), verdict_at_m) {
+        (Some(ends), Some(now)) => {
+            let (s, t, y) = (
+                hist.column("s_m").unwrap_or_default(),
+                hist.column("t_s").unwrap_or_default(),
+                hist.column("wheelset_1_y_m").unwrap_or_default(),
+            );
+            let w = sc.stability.window;
+            let hi_end = ends[0].max(ends[1]);
+            let a_last = window_stats(&s, &t, &y, hi_end - w, hi_end + 1.0).0;
+            let a_before = ends
+                .map(|e| window_stats(&s, &t, &y, e - 2.0 * w, e - w).0)
+                .into_iter()
+                .fold(0.0f64, f64::max);
+            let f = window_stats(&s, &t, &y, now - w, now + 1.0).1;
+            (true, a_last, a_before, f)
+        }
+        _ => judge(&hist, sc),
+    };
     if crate::interrupt::cancelled() {
         log::debug!(
             "{} {}/{} at {speed:.3} m/s: stopped, it no longer decides the search",
@@ -126,6 +210,7 @@ pub fn hunt_run(
         wall_time_s: summary.wall_time_s,
         steps: summary.steps,
         error,
+        verdict_at_m,
     }
 }
 
@@ -568,6 +653,7 @@ fn searches(specs: &[SearchSpec<'_>], lookahead: bool) -> Vec<Searched> {
                     wall_time_s: 0.0,
                     steps: 0,
                     error: Some("not run: it does not decide the search".into()),
+                    verdict_at_m: None,
                 },
             };
             let out = search_in_rounds(sp.grid, sp.tolerance, &read, None);
@@ -806,6 +892,7 @@ pub fn ramp_down(
         f64::INFINITY,
         opts,
         None,
+        None,
     );
     let (hist, summary, error) = outcome(res);
     let error = error.map(|e| e.to_string());
@@ -875,6 +962,7 @@ mod tests {
             wall_time_s: 0.0,
             steps: 0,
             error: None,
+            verdict_at_m: None,
         }
     }
 

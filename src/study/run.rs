@@ -89,6 +89,7 @@ pub fn run(
                 settings.distance_m,
                 &settings.options,
                 Some(&pb),
+                None,
             );
             pb.finish_and_clear();
             // what the run left, whether it failed or not
