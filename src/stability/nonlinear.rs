@@ -34,7 +34,8 @@ pub struct HuntRun {
     /// ([`hunting_certain`]; the verdict of the whole run, which the rest could not change). `amplitude_end_mm` is
     /// then the amplitude of the part of the last window run, a lower bound of the whole window's,
     /// `amplitude_before_mm` the window before's (the larger of the two ends the run can have), and `freq_hz` is
-    /// taken over the last window's length of the run. None: run to its end.
+    /// that of the last two cycles run (the last window was not run whole, and the window before may hold the
+    /// onset of the limit cycle, at another frequency). None: run to its end.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub verdict_at_m: Option<f64>,
 }
@@ -64,6 +65,30 @@ fn window_stats(s: &[f64], t: &[f64], y: &[f64], a: f64, b: f64) -> (f64, f64) {
         0.0
     };
     (0.5 * (hi - lo), freq)
+}
+
+/// The frequency of the last `cycles` cycles of `y` (Hz) among the samples from `s >= a` on: from its upward
+/// crossings of its mean over those samples (interpolated as in [`window_stats`]); over all of them where there
+/// are fewer, 0 where there are fewer than two.
+fn last_cycles_frequency(s: &[f64], t: &[f64], y: &[f64], a: f64, cycles: usize) -> f64 {
+    let idx: Vec<usize> = (0..s.len()).filter(|&i| s[i] >= a).collect();
+    if idx.len() < 2 {
+        return 0.0;
+    }
+    let mean = idx.iter().map(|&i| y[i]).sum::<f64>() / idx.len() as f64;
+    let mut crossings = Vec::new();
+    for w in idx.windows(2) {
+        let (y0, y1) = (y[w[0]] - mean, y[w[1]] - mean);
+        if y0 < 0.0 && y1 >= 0.0 {
+            crossings.push(t[w[0]] + (t[w[1]] - t[w[0]]) * (-y0 / (y1 - y0)));
+        }
+    }
+    let last = &crossings[crossings.len().saturating_sub(cycles + 1)..];
+    if last.len() >= 2 {
+        (last.len() - 1) as f64 / (last[last.len() - 1] - last[0])
+    } else {
+        0.0
+    }
 }
 
 /// Hunting criterion on a run's history: the leading wheelset's amplitude in the last window is above the
@@ -157,7 +182,7 @@ pub fn hunt_run(
         .and(hist.column("s_m"))
         .and_then(|s| s.last().copied());
     let (hunting, a_end, a_before, f) = match (decided.get(), verdict_at_m) {
-        (Some(ends), Some(now)) => {
+        (Some(ends), Some(_)) => {
             let (s, t, y) = (
                 hist.column("s_m").unwrap_or_default(),
                 hist.column("t_s").unwrap_or_default(),
@@ -170,7 +195,7 @@ pub fn hunt_run(
                 .map(|e| window_stats(&s, &t, &y, e - 2.0 * w, e - w).0)
                 .into_iter()
                 .fold(0.0f64, f64::max);
-            let f = window_stats(&s, &t, &y, now - w, now + 1.0).1;
+            let f = last_cycles_frequency(&s, &t, &y, hi_end - 2.0 * w, 2);
             (true, a_last, a_before, f)
         }
         _ => judge(&hist, sc),
@@ -951,6 +976,32 @@ pub fn ramp_down(
 mod tests {
     use super::*;
     use std::sync::atomic::{AtomicUsize, Ordering};
+
+    /// The frequency of the last cycles: exact on a sinusoid sampled as a run's history (the crossings are
+    /// interpolated linearly, so to the sampling's second order), that of the last cycles where the frequency
+    /// changes, and 0 with fewer than two upward crossings.
+    #[test]
+    fn last_cycles_frequency_reads_the_latest_cycles() {
+        let v = 30.0;
+        let s: Vec<f64> = (0..=1200).map(|k| 0.25 * k as f64).collect();
+        let t: Vec<f64> = s.iter().map(|s| s / v).collect();
+        // 3 Hz up to 200 m, 4 Hz after (phase continuous)
+        let phase = |t: f64| {
+            let t0 = 200.0 / v;
+            2.0 * std::f64::consts::PI
+                * if t < t0 {
+                    3.0 * t
+                } else {
+                    3.0 * t0 + 4.0 * (t - t0)
+                }
+        };
+        let y: Vec<f64> = t.iter().map(|&t| 6e-3 * phase(t).sin()).collect();
+        let f = last_cycles_frequency(&s, &t, &y, 150.0, 2);
+        assert!((f - 4.0).abs() < 2e-3, "{f}");
+        let f_old = last_cycles_frequency(&s[..700], &t[..700], &y[..700], 0.0, 2);
+        assert!((f_old - 3.0).abs() < 2e-3, "{f_old}");
+        assert_eq!(last_cycles_frequency(&s, &t, &y, 299.0, 2), 0.0);
+    }
 
     fn fake(v: f64, hunting: bool) -> HuntRun {
         HuntRun {
