@@ -51,30 +51,14 @@ fn window_stats(s: &[f64], t: &[f64], y: &[f64], a: f64, b: f64) -> (f64, f64) {
         lo = lo.min(y[i]);
         hi = hi.max(y[i]);
     }
-    let mean = idx.iter().map(|&i| y[i]).sum::<f64>() / idx.len() as f64;
-    let mut crossings = Vec::new();
-    for w in idx.windows(2) {
-        let (y0, y1) = (y[w[0]] - mean, y[w[1]] - mean);
-        if y0 < 0.0 && y1 >= 0.0 {
-            crossings.push(t[w[0]] + (t[w[1]] - t[w[0]]) * (-y0 / (y1 - y0)));
-        }
-    }
-    let freq = if crossings.len() >= 2 {
-        (crossings.len() - 1) as f64 / (crossings[crossings.len() - 1] - crossings[0])
-    } else {
-        0.0
-    };
-    (0.5 * (hi - lo), freq)
+    (
+        0.5 * (hi - lo),
+        crossing_frequency(&upward_crossings(&idx, t, y), usize::MAX),
+    )
 }
 
-/// The frequency of the last `cycles` cycles of `y` (Hz) among the samples from `s >= a` on: from its upward
-/// crossings of its mean over those samples (interpolated as in [`window_stats`]); over all of them where there
-/// are fewer, 0 where there are fewer than two.
-fn last_cycles_frequency(s: &[f64], t: &[f64], y: &[f64], a: f64, cycles: usize) -> f64 {
-    let idx: Vec<usize> = (0..s.len()).filter(|&i| s[i] >= a).collect();
-    if idx.len() < 2 {
-        return 0.0;
-    }
+/// The times at which `y` crosses its mean over the samples `idx` upwards, interpolated linearly.
+fn upward_crossings(idx: &[usize], t: &[f64], y: &[f64]) -> Vec<f64> {
     let mean = idx.iter().map(|&i| y[i]).sum::<f64>() / idx.len() as f64;
     let mut crossings = Vec::new();
     for w in idx.windows(2) {
@@ -83,12 +67,42 @@ fn last_cycles_frequency(s: &[f64], t: &[f64], y: &[f64], a: f64, cycles: usize)
             crossings.push(t[w[0]] + (t[w[1]] - t[w[0]]) * (-y0 / (y1 - y0)));
         }
     }
-    let last = &crossings[crossings.len().saturating_sub(cycles + 1)..];
+    crossings
+}
+
+/// The frequency (Hz) of the last `cycles` cycles between upward `crossings` (over all of them where there are
+/// fewer), 0 with fewer than two crossings.
+fn crossing_frequency(crossings: &[f64], cycles: usize) -> f64 {
+    let last = &crossings[crossings.len().saturating_sub(cycles.saturating_add(1))..];
     if last.len() >= 2 {
         (last.len() - 1) as f64 / (last[last.len() - 1] - last[0])
     } else {
         0.0
     }
+}
+
+/// The frequency of the last `cycles` cycles of `y` (Hz) among the samples from `s >= a` on: from its upward
+/// crossings of its mean over those samples; over all of them where there are fewer, 0 where there are fewer than
+/// two.
+fn last_cycles_frequency(s: &[f64], t: &[f64], y: &[f64], a: f64, cycles: usize) -> f64 {
+    let idx: Vec<usize> = (0..s.len()).filter(|&i| s[i] >= a).collect();
+    if idx.len() < 2 {
+        return 0.0;
+    }
+    crossing_frequency(&upward_crossings(&idx, t, y), cycles)
+}
+
+/// The last window's amplitude so far and the window before's, of a run whose last sample will be at one of
+/// `ends` (track positions, m): the samples of the last window for the larger end (those run so far are in the
+/// last window for either end, as long as the run is before both), and the larger of the two windows before.
+fn early_windows(s: &[f64], t: &[f64], y: &[f64], w: f64, ends: [f64; 2]) -> (f64, f64) {
+    let hi_end = ends[0].max(ends[1]);
+    let a_last = window_stats(s, t, y, hi_end - w, hi_end + 1.0).0;
+    let a_before = ends
+        .map(|e| window_stats(s, t, y, e - 2.0 * w, e - w).0)
+        .into_iter()
+        .fold(0.0f64, f64::max);
+    (a_last, a_before)
 }
 
 /// Hunting criterion on a run's history: the leading wheelset's amplitude in the last window is above the
@@ -137,12 +151,7 @@ pub fn hunting_certain(hist: &History, sc: &Scenario, ends: [f64; 2]) -> bool {
     let s: Vec<f64> = hist.rows.iter().map(|r| r[is]).collect();
     let t: Vec<f64> = hist.rows.iter().map(|r| r[it]).collect();
     let y: Vec<f64> = hist.rows.iter().map(|r| r[iy]).collect();
-    // the samples of the last window so far, which are in it for either end
-    let (a_last, _) = window_stats(&s, &t, &y, hi_end - w, hi_end + 1.0);
-    let a_before = [lo_end, hi_end]
-        .map(|e| window_stats(&s, &t, &y, e - 2.0 * w, e - w).0)
-        .into_iter()
-        .fold(0.0f64, f64::max);
+    let (a_last, a_before) = early_windows(&s, &t, &y, w, ends);
     a_last >= sc.stability.hunting_amplitude && a_last >= 0.8 * a_before
 }
 
@@ -189,13 +198,8 @@ pub fn hunt_run(
                 hist.column("wheelset_1_y_m").unwrap_or_default(),
             );
             let w = sc.stability.window;
-            let hi_end = ends[0].max(ends[1]);
-            let a_last = window_stats(&s, &t, &y, hi_end - w, hi_end + 1.0).0;
-            let a_before = ends
-                .map(|e| window_stats(&s, &t, &y, e - 2.0 * w, e - w).0)
-                .into_iter()
-                .fold(0.0f64, f64::max);
-            let f = last_cycles_frequency(&s, &t, &y, hi_end - 2.0 * w, 2);
+            let (a_last, a_before) = early_windows(&s, &t, &y, w, ends);
+            let f = last_cycles_frequency(&s, &t, &y, ends[0].max(ends[1]) - 2.0 * w, 2);
             (true, a_last, a_before, f)
         }
         _ => judge(&hist, sc),
