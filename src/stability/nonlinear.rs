@@ -133,8 +133,9 @@ pub fn judge(hist: &History, sc: &Scenario) -> (bool, f64, f64, f64) {
 /// criterion too, and the window before is complete. A run that fails later counts as hunting as well. So the
 /// verdict is the whole run's, for the cost of the run up to here: a hunting run in case 4.4 is decided about a
 /// cycle after its last window begins (about 255 m of 300 m). A stable verdict is never certain early: the last
-/// window's amplitude may still grow. (The one case not covered: an output sample left out because its own
-/// right-hand side failed, at the last output time, where the step's did not.)
+/// window's amplitude may still grow. (Not covered: a whole run whose last two output samples are both missing,
+/// each left out because its own right-hand side failed where the step's did not, or the last one dropped within
+/// 1e-12 s of the end and the one before failed; one missing sample is covered, the two ends are for it.)
 pub fn hunting_certain(hist: &History, sc: &Scenario, ends: [f64; 2]) -> bool {
     let col = |name: &str| hist.header.iter().position(|h| h == name);
     let (Some(is), Some(it), Some(iy)) = (col("s_m"), col("t_s"), col("wheelset_1_y_m")) else {
