@@ -356,9 +356,9 @@ pub fn run_variant_at(
         );
     }
     let dt_out = sc.output_interval / speed;
-    let last_times = crate::integrate::last_output_times(0.0, duration, dt_out);
-    // the track positions of the samples that can be the last, once the system is there to give them
-    let mut last_s: Option<[f64; 2]> = None;
+    // the track positions of the samples that can be the last
+    let ends =
+        crate::integrate::last_output_times(0.0, duration, dt_out).map(|tl| sys.distance(tl));
     let mut stopped = false;
     let mut ros2 = Ros2::new(*opts);
     let res = ros2.integrate_until(&mut sys, &mut x, 0.0, duration, dt_out, |t, x, s| {
@@ -417,7 +417,6 @@ pub fn run_variant_at(
             p.set_position(s.distance(t).max(0.0) as u64);
         }
         if let Some(rule) = stop {
-            let ends = *last_s.get_or_insert_with(|| last_times.map(|tl| s.distance(tl)));
             if rule(&hist, ends) {
                 stopped = true;
                 return std::ops::ControlFlow::Break(());

@@ -105,14 +105,25 @@ fn early_windows(s: &[f64], t: &[f64], y: &[f64], w: f64, ends: [f64; 2]) -> (f6
     (a_last, a_before)
 }
 
+/// The columns the criterion reads: track position, time and the leading wheelset's lateral displacement.
+fn leading_lateral(hist: &History) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    Some((
+        hist.column("s_m")?,
+        hist.column("t_s")?,
+        hist.column("wheelset_1_y_m")?,
+    ))
+}
+
+/// The criterion on the amplitudes (m) of the last window and the one before: at least the threshold, and not
+/// decayed below 80 % of the window before.
+fn hunts(sc: &Scenario, a_end: f64, a_before: f64) -> bool {
+    a_end >= sc.stability.hunting_amplitude && a_end >= 0.8 * a_before
+}
+
 /// Hunting criterion on a run's history: the leading wheelset's amplitude in the last window is above the
 /// threshold and has not decayed below 80 % of the window before.
 pub fn judge(hist: &History, sc: &Scenario) -> (bool, f64, f64, f64) {
-    let (Some(s), Some(t), Some(y)) = (
-        hist.column("s_m"),
-        hist.column("t_s"),
-        hist.column("wheelset_1_y_m"),
-    ) else {
+    let Some((s, t, y)) = leading_lateral(hist) else {
         return (false, 0.0, 0.0, 0.0);
     };
     let Some(&end) = s.last() else {
@@ -121,8 +132,7 @@ pub fn judge(hist: &History, sc: &Scenario) -> (bool, f64, f64, f64) {
     let w = sc.stability.window;
     let (a_end, f) = window_stats(&s, &t, &y, end - w, end + 1.0);
     let (a_before, _) = window_stats(&s, &t, &y, end - 2.0 * w, end - w);
-    let hunting = a_end >= sc.stability.hunting_amplitude && a_end >= 0.8 * a_before;
-    (hunting, a_end, a_before, f)
+    (hunts(sc, a_end, a_before), a_end, a_before, f)
 }
 
 /// Whether a run is certain to be judged hunting by [`judge`] at its end, from its history `hist` so far and the
@@ -137,23 +147,39 @@ pub fn judge(hist: &History, sc: &Scenario) -> (bool, f64, f64, f64) {
 /// each left out because its own right-hand side failed where the step's did not, or the last one dropped within
 /// 1e-12 s of the end and the one before failed; one missing sample is covered, the two ends are for it.)
 pub fn hunting_certain(hist: &History, sc: &Scenario, ends: [f64; 2]) -> bool {
-    let col = |name: &str| hist.header.iter().position(|h| h == name);
-    let (Some(is), Some(it), Some(iy)) = (col("s_m"), col("t_s"), col("wheelset_1_y_m")) else {
-        return false;
-    };
-    let Some(now) = hist.rows.last().map(|r| r[is]) else {
-        return false;
-    };
+    early_verdict(hist, sc, ends).is_some()
+}
+
+/// What [`early_verdict`] found where it is certain.
+#[derive(Debug, Clone, Copy)]
+struct EarlyVerdict {
+    /// the ends it was given (m)
+    ends: [f64; 2],
+    /// track position of the last sample (m)
+    at_m: f64,
+    /// amplitude of the last window so far and that of the window before (m, [`early_windows`])
+    a_last: f64,
+    a_before: f64,
+}
+
+/// [`hunting_certain`] with what it found when it is certain.
+fn early_verdict(hist: &History, sc: &Scenario, ends: [f64; 2]) -> Option<EarlyVerdict> {
+    // before the columns are read: whether the run is where a verdict can be certain
+    let is = hist.header.iter().position(|h| h == "s_m")?;
+    let now = hist.rows.last()?[is];
     let w = sc.stability.window;
     let (lo_end, hi_end) = (ends[0].min(ends[1]), ends[0].max(ends[1]));
     if !(now >= hi_end - w && now < lo_end) {
-        return false;
+        return None;
     }
-    let s: Vec<f64> = hist.rows.iter().map(|r| r[is]).collect();
-    let t: Vec<f64> = hist.rows.iter().map(|r| r[it]).collect();
-    let y: Vec<f64> = hist.rows.iter().map(|r| r[iy]).collect();
+    let (s, t, y) = leading_lateral(hist)?;
     let (a_last, a_before) = early_windows(&s, &t, &y, w, ends);
-    a_last >= sc.stability.hunting_amplitude && a_last >= 0.8 * a_before
+    hunts(sc, a_last, a_before).then_some(EarlyVerdict {
+        ends,
+        at_m: now,
+        a_last,
+        a_before,
+    })
 }
 
 /// Simulates `sc` with adapter pair `pair` at `speed` over its distance and judges it; a run is stopped where
@@ -165,14 +191,12 @@ pub fn hunt_run(
     table: &ContactTable,
     opts: &Options,
 ) -> HuntRun {
-    // the ends the rule saw when it stopped the run
-    let decided: std::cell::Cell<Option<[f64; 2]>> = std::cell::Cell::new(None);
+    // what the rule found when it stopped the run
+    let decided: std::cell::Cell<Option<EarlyVerdict>> = std::cell::Cell::new(None);
     let rule = |h: &History, ends: [f64; 2]| {
-        let certain = hunting_certain(h, sc, ends);
-        if certain {
-            decided.set(Some(ends));
-        }
-        certain
+        let verdict = early_verdict(h, sc, ends);
+        decided.set(verdict);
+        verdict.is_some()
     };
     let res = run_variant_at(
         sc,
@@ -187,21 +211,12 @@ pub fn hunt_run(
     );
     let (hist, summary, error) = outcome(res);
     let error = error.map(|e| e.to_string());
-    let verdict_at_m = decided
-        .get()
-        .and(hist.column("s_m"))
-        .and_then(|s| s.last().copied());
-    let (hunting, a_end, a_before, f) = match (decided.get(), verdict_at_m) {
-        (Some(ends), Some(_)) => {
-            let (s, t, y) = (
-                hist.column("s_m").unwrap_or_default(),
-                hist.column("t_s").unwrap_or_default(),
-                hist.column("wheelset_1_y_m").unwrap_or_default(),
-            );
-            let w = sc.stability.window;
-            let (a_last, a_before) = early_windows(&s, &t, &y, w, ends);
-            let f = last_cycles_frequency(&s, &t, &y, ends[0].max(ends[1]) - 2.0 * w, 2);
-            (true, a_last, a_before, f)
+    let verdict_at_m = decided.get().map(|v| v.at_m);
+    let (hunting, a_end, a_before, f) = match (decided.get(), leading_lateral(&hist)) {
+        (Some(v), Some((s, t, y))) => {
+            let from = v.ends[0].max(v.ends[1]) - 2.0 * sc.stability.window;
+            let f = last_cycles_frequency(&s, &t, &y, from, 2);
+            (true, v.a_last, v.a_before, f)
         }
         _ => judge(&hist, sc),
     };
