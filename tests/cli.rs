@@ -391,3 +391,71 @@ fn lock_modes_from_the_flag_or_the_scenario() {
         .unwrap();
     assert!(!st.status.success(), "both flags at once were accepted");
 }
+
+/// `critical-speed --rtol` reaches the nonlinear search's runs and is recorded in `critical_speed.json` with the
+/// locking: a looser tolerance takes fewer steps at every speed tried (an error-controlled integration, the same
+/// runs otherwise), the default records the scenario's 1e-3; refused with the linear method and outside (0, 0.1].
+#[test]
+fn critical_speed_takes_the_integrators_tolerance() {
+    let d = tmp("cs_rtol");
+    let search = |name: &str, flags: &[&str]| -> serde_json::Value {
+        let out = d.join(name);
+        let st = bin()
+            .args(["critical-speed", "4.4", "--method", "nonlinear"])
+            .args(["--v-min", "16", "--v-max", "18", "--v-step", "2"])
+            .args(flags)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            st.status.success(),
+            "{}",
+            String::from_utf8_lossy(&st.stderr)
+        );
+        serde_json::from_str(&std::fs::read_to_string(out.join("critical_speed.json")).unwrap())
+            .unwrap()
+    };
+    let steps = |j: &serde_json::Value| -> Vec<(f64, u64)> {
+        j["runs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| {
+                (
+                    r["speed_m_s"].as_f64().unwrap(),
+                    r["steps"].as_u64().unwrap(),
+                )
+            })
+            .collect()
+    };
+    let (base, loose) = (search("base", &[]), search("loose", &["--rtol", "4e-3"]));
+    assert_eq!(base["rtol"].as_f64(), Some(1e-3));
+    assert_eq!(loose["rtol"].as_f64(), Some(4e-3));
+    assert_eq!(loose["lock_modes"].as_bool(), Some(false));
+    let (sb, sl) = (steps(&base), steps(&loose));
+    assert!(!sb.is_empty() && sb.len() == sl.len(), "{sb:?} {sl:?}");
+    for ((vb, nb), (vl, nl)) in sb.iter().zip(&sl) {
+        assert_eq!(vb, vl);
+        assert!(
+            nl < nb,
+            "{vl} m/s: {nl} steps at rtol 4e-3 against {nb} at 1e-3"
+        );
+    }
+    for (flags, expect) in [
+        (&["--rtol", "2e-3"][..], "applies to --method nonlinear"),
+        (&["--method", "nonlinear", "--rtol", "0.5"][..], "(0, 0.1]"),
+        (&["--method", "nonlinear", "--rtol=-1e-3"][..], "(0, 0.1]"),
+    ] {
+        let o = bin()
+            .args(["critical-speed", "4.4"])
+            .args(flags)
+            .arg("--out")
+            .arg(d.join("bad"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{flags:?}: {err}");
+        assert!(err.contains(expect), "{flags:?}: {err}");
+    }
+}

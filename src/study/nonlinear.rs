@@ -26,6 +26,10 @@ pub struct NonlinearReport {
     pub case: String,
     pub method: &'static str,
     pub stability: StabilitySettings,
+    /// the integrator's relative tolerance and discontinuity locking in every run (the scenario's `[integrator]`,
+    /// or `critical-speed --rtol`, `--lock-modes`)
+    pub rtol: f64,
+    pub lock_modes: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reduction_percent: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -160,6 +164,8 @@ pub fn critical_speed(
         case: sc.case.clone(),
         method: "nonlinear",
         stability: st,
+        rtol: sc.rtol,
+        lock_modes: sc.lock_modes,
         reduction_percent,
         variants: (pairs.len() > 1).then_some(pairs),
     })

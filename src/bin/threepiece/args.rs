@@ -341,6 +341,10 @@ pub struct CriticalArgs {
     /// nonlinear: the runs' discontinuity locking
     #[command(flatten)]
     pub lock: LockArgs,
+    /// nonlinear: relative tolerance of the integrator (default: the scenario's, 1e-3). 2e-3 searches case 4.4 in
+    /// about 0.4 of the time; its onsets then move within their spread over tolerances (docs/performance.md)
+    #[arg(long)]
+    pub rtol: Option<f64>,
     /// linear only: the critical speed in a curve (a steady curving state at every speed tried)
     #[command(flatten)]
     pub curve: CurveArgs,

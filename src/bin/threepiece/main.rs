@@ -237,6 +237,14 @@ fn check_speed_range(v_min: f64, v_max: f64, step: Option<f64>, tol: Option<f64>
 fn critical_speed(a: &CriticalArgs) -> Result<()> {
     let mut sc = Scenario::load(&a.case)?;
     sc.lock_modes = a.lock.apply(sc.lock_modes);
+    if let Some(rtol) = a.rtol {
+        anyhow::ensure!(
+            a.method == Method::Nonlinear,
+            "--rtol {rtol}: the integrator's tolerance applies to --method nonlinear (the linear method integrates \
+             nothing)"
+        );
+        sc.rtol = checked_rtol(rtol)?;
+    }
     let st = &mut sc.stability;
     st.v_min = a.v_min.unwrap_or(st.v_min);
     st.v_max = a.v_max.unwrap_or(st.v_max);
@@ -325,15 +333,20 @@ fn parameter_study(a: &StudyArgs) -> Result<()> {
     Ok(())
 }
 
-fn run_case(a: &RunArgs) -> Result<()> {
-    let sc = Scenario::load(&a.case)?;
-    // the distance is checked by the study (`study::run::run`), before anything is built
-    let distance = a.distance_m.unwrap_or(sc.distance);
-    let rtol = a.rtol.unwrap_or(sc.rtol);
+/// A relative tolerance given on the command line, in the range the scenario files take.
+fn checked_rtol(rtol: f64) -> Result<f64> {
     anyhow::ensure!(
         rtol.is_finite() && rtol > 0.0 && rtol <= 0.1,
         "--rtol {rtol}: expected a relative tolerance in (0, 0.1]"
     );
+    Ok(rtol)
+}
+
+fn run_case(a: &RunArgs) -> Result<()> {
+    let sc = Scenario::load(&a.case)?;
+    // the distance is checked by the study (`study::run::run`), before anything is built
+    let distance = a.distance_m.unwrap_or(sc.distance);
+    let rtol = checked_rtol(a.rtol.unwrap_or(sc.rtol))?;
     let mut opts = threepiece::integrate::Options::default().with_rtol(rtol);
     if let Some(a) = a.jac_age {
         anyhow::ensure!(a >= 1, "--jac-age must be at least 1");
