@@ -6,6 +6,13 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_threepiece"))
 }
 
+/// Runs `cmd` and returns its output, failing the test with its stderr when it does not succeed.
+fn succeeded(cmd: &mut Command) -> std::process::Output {
+    let o = cmd.output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
 fn tmp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("threepiece-cli-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -321,17 +328,16 @@ fn a_printed_case_loads_as_the_built_in_one() {
 fn a_locked_ramp_down_warns() {
     let d = tmp("ramp_lock");
     let warned = |name: &str, flags: &[&str]| -> bool {
-        let st = bin()
-            .args(["critical-speed", "4.4", "--method", "nonlinear", "--ramp"])
-            .args(["--v-min", "30", "--v-max", "31", "--v-step", "1"])
-            .args(flags)
-            .arg("--out")
-            .arg(d.join(name))
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&st.stderr);
-        assert!(st.status.success(), "{err}");
-        err.contains("ramp-down with the friction laws' branches locked")
+        let o = succeeded(
+            bin()
+                .args(["critical-speed", "4.4", "--method", "nonlinear", "--ramp"])
+                .args(["--v-min", "30", "--v-max", "31", "--v-step", "1"])
+                .args(flags)
+                .arg("--out")
+                .arg(d.join(name)),
+        );
+        String::from_utf8_lossy(&o.stderr)
+            .contains("ramp-down with the friction laws' branches locked")
     };
     assert!(
         warned("l", &["--lock-modes"]),
@@ -353,17 +359,12 @@ fn lock_modes_from_the_flag_or_the_scenario() {
     );
     let steps = |name: &str, case: &str, flags: &[&str]| -> (u64, u64) {
         let out = d.join(name);
-        let st = bin()
-            .args(["run", case, "--distance-m", "30"])
-            .args(flags)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        assert!(
-            st.status.success(),
-            "{}",
-            String::from_utf8_lossy(&st.stderr)
+        succeeded(
+            bin()
+                .args(["run", case, "--distance-m", "30"])
+                .args(flags)
+                .arg("--out")
+                .arg(&out),
         );
         let s: serde_json::Value = serde_json::from_str(
             &std::fs::read_to_string(out.join("mu_0.4_0.3_v23").join("summary.json"))
@@ -400,18 +401,13 @@ fn critical_speed_takes_the_integrators_tolerance() {
     let d = tmp("cs_rtol");
     let search = |name: &str, flags: &[&str]| -> serde_json::Value {
         let out = d.join(name);
-        let st = bin()
-            .args(["critical-speed", "4.4", "--method", "nonlinear"])
-            .args(["--v-min", "16", "--v-max", "18", "--v-step", "2"])
-            .args(flags)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        assert!(
-            st.status.success(),
-            "{}",
-            String::from_utf8_lossy(&st.stderr)
+        succeeded(
+            bin()
+                .args(["critical-speed", "4.4", "--method", "nonlinear"])
+                .args(["--v-min", "16", "--v-max", "18", "--v-step", "2"])
+                .args(flags)
+                .arg("--out")
+                .arg(&out),
         );
         serde_json::from_str(&std::fs::read_to_string(out.join("critical_speed.json")).unwrap())
             .unwrap()
