@@ -1562,6 +1562,8 @@ impl Ros2 {
         let mut k1 = vec![0.0; n];
         let mut ft = vec![0.0; n];
         let mut k2 = vec![0.0; n];
+        // the state at an output time inside a step
+        let mut xo = vec![0.0; n];
         // ROS34PW2's stages and coefficients
         let tw = ros34pw2::transformed();
         let mut u = match opts.method {
@@ -1752,7 +1754,9 @@ impl Ros2 {
                 let mut stop = false;
                 while !stop && next_out <= t + hf + 1e-12 && next_out <= t1 + 1e-12 {
                     let a = (next_out - t) / hf;
-                    let xo: Vec<f64> = (0..n).map(|i| x[i] + a * (ynew[i] - x[i])).collect();
+                    for i in 0..n {
+                        xo[i] = x[i] + a * (ynew[i] - x[i]);
+                    }
                     if p.rhs_for_output(next_out, &xo, &mut tmp).is_ok() {
                         stop = observe(next_out, &xo, p).is_break();
                     }

@@ -53,7 +53,8 @@ fn evaluations_do_not_allocate() {
 
 /// The wagon's right-hand side, Jacobian and the integrator's steps allocate nothing once their buffers exist: a
 /// run continued over 0.2 s (hundreds of steps, Jacobians and factorisations, no output in between) allocates no
-/// more than one over 0.02 s.
+/// more than one over 0.02 s, and no more with an output every millisecond; a refactorisation and a solve of W
+/// allocate nothing.
 #[test]
 fn right_hand_side_jacobian_and_steps_do_not_allocate() {
     use threepiece::integrate::{Options, Problem, Ros2};
@@ -89,26 +90,34 @@ fn right_hand_side_jacobian_and_steps_do_not_allocate() {
         let b2 = allocs();
         lu.solve(&r, &mut k);
         let b3 = allocs();
-        eprintln!(
-            "PROBE refactorise {} refactorise_new_jac {} solve {}",
-            b1 - b0,
-            b2 - b1,
-            b3 - b2
+        assert_eq!(
+            (b1 - b0, b2 - b1, b3 - b2),
+            (0, 0, 0),
+            "allocations: refactorise, refactorise with a new Jacobian, solve"
         );
     }
-    let count = |sys: &mut threepiece::system::System, span: f64| {
+    // over `span` with an output every `dt_out`: the allocations, the steps and the outputs
+    let count = |sys: &mut threepiece::system::System, span: f64, dt_out: f64| {
         let mut x = x.clone();
         let mut r = Ros2::new(Options::default());
+        let mut outputs = 0usize;
         let before = allocs();
-        r.integrate(sys, &mut x, 0.3, 0.3 + span, 10.0, |_, _, _| {})
+        r.integrate(sys, &mut x, 0.3, 0.3 + span, dt_out, |_, _, _| outputs += 1)
             .unwrap();
-        (allocs() - before, r.stats().steps)
+        (allocs() - before, r.stats().steps, outputs)
     };
-    let (short, n_short) = count(&mut sys, 0.02);
-    let (long, n_long) = count(&mut sys, 0.2);
+    let (short, n_short, _) = count(&mut sys, 0.02, 10.0);
+    let (long, n_long, _) = count(&mut sys, 0.2, 10.0);
     assert!(n_long > n_short + 100, "{n_short} and {n_long} steps");
     assert_eq!(
         long, short,
         "allocations: {short} over {n_short} steps, {long} over {n_long}"
+    );
+    // and outputs inside the steps (the state interpolated, the outputs' right-hand side) allocate nothing either
+    let (with_outputs, n_out, outputs) = count(&mut sys, 0.2, 1e-3);
+    assert!(outputs > 150, "{outputs} outputs");
+    assert_eq!(
+        with_outputs, long,
+        "allocations: {long} over {n_long} steps without outputs, {with_outputs} over {n_out} with {outputs}"
     );
 }
