@@ -110,14 +110,15 @@ fn main() {
                     1e-3 * diff("wheel_1R_Q_N"),
                 )
             }
-            // a run that fails (too loose to stay on the rails, for example) is a point of the curve too
+            // a run that fails (too loose to stay on the rails, for example) is a row of the table too (no point
+            // in the plot); the message on one line, so that the CSV keeps one row per run
             Err((_, s, e)) => format!(
                 "{},{lock},{rtol:e},{},{},{},,,,,,\"{}\"",
                 m.name(),
                 s.steps,
                 s.rejected_steps,
                 s.rhs_evaluations,
-                e.to_string().replace('"', "'")
+                e.to_string().replace('"', "'").replace('\n', " ")
             ),
         };
         println!("{line}");

@@ -1729,19 +1729,19 @@ impl Ros2 {
                 }
             }
             if trace {
-                // the worst component's scaled estimate before the filter: much larger than after it where the
-                // component is stiff at this step (h gamma |lambda| > 1, where the filtered estimate is O(h))
-                let unfiltered = if ok_eval {
-                    let sc = scale[worst] + opts.rtol * x[worst].abs().max(ynew[worst].abs());
-                    tmp[worst] / sc
+                // the worst component's scaled estimate after the filter (in f1) and before it (in tmp): much
+                // larger before where the component is stiff at this step (h gamma |lambda| > 1, where the
+                // filtered estimate is O(h))
+                let sc = scale[worst] + opts.rtol * x[worst].abs().max(ynew[worst].abs());
+                let (scaled, unfiltered) = if ok_eval {
+                    (f1[worst] / sc, tmp[worst] / sc)
                 } else {
-                    f64::NAN
+                    (f64::NAN, f64::NAN)
                 };
                 log::debug!(
-                    "t {t:.5} h {hf:.3e} err {err:.3e} worst {} {} scaled {:.3e} unfiltered {unfiltered:.3e}",
-                    worst,
+                    "t {t:.5} h {hf:.3e} err {err:.3e} worst {worst} {} scaled {scaled:.3e} unfiltered \
+                     {unfiltered:.3e}",
                     p.component_name(worst),
-                    if ok_eval { f1[worst] / (scale[worst] + opts.rtol * x[worst].abs().max(ynew[worst].abs())) } else { f64::NAN },
                 );
             }
             // a fixed step is accepted whenever F could be evaluated (a state that is not finite fails below)

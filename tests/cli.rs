@@ -429,6 +429,8 @@ fn critical_speed_takes_the_integrators_tolerance() {
     assert_eq!(base["rtol"].as_f64(), Some(1e-3));
     assert_eq!(loose["rtol"].as_f64(), Some(4e-3));
     assert_eq!(loose["lock_modes"].as_bool(), Some(false));
+    let locked = search("locked", &["--rtol", "4e-3", "--lock-modes"]);
+    assert_eq!(locked["lock_modes"].as_bool(), Some(true));
     let (sb, sl) = (steps(&base), steps(&loose));
     assert!(!sb.is_empty() && sb.len() == sl.len(), "{sb:?} {sl:?}");
     for ((vb, nb), (vl, nl)) in sb.iter().zip(&sl) {
