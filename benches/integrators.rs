@@ -10,7 +10,7 @@
 //! `bench-out/integrators_accuracy.{svg,png}` (the lateral difference, log10 of mm, against the real-time factor).
 
 use threepiece::integrate::{Method, Options};
-use threepiece::output::{self, Series};
+use threepiece::output;
 use threepiece::scenario::Scenario;
 use threepiece::simulate::{default_table, run_variant, RunOutcome};
 
@@ -95,10 +95,7 @@ fn main() {
                 let wall = median(walls[k].clone());
                 let dy = 1e3 * diff("wheelset_1_y_m");
                 let name = format!("{}{}", m.name(), if lock { ", locked" } else { "" });
-                match points.iter_mut().find(|(n, _)| *n == name) {
-                    Some((_, v)) => v.push((simulated / wall, dy.log10())),
-                    None => points.push((name, vec![(simulated / wall, dy.log10())])),
-                }
+                output::push_named(&mut points, name, (simulated / wall, dy.log10()));
                 format!(
                     "{},{lock},{rtol:e},{},{},{},{wall:.2},{:.1},{dy:.3},{:.2},{:.2},",
                     m.name(),
@@ -128,18 +125,11 @@ fn main() {
     let out = std::path::Path::new("bench-out");
     std::fs::create_dir_all(out).unwrap();
     output::write_atomic(&out.join("integrators.csv"), &csv).unwrap();
-    let series: Vec<Series> = points
-        .iter()
-        .map(|(n, p)| Series {
-            name: n,
-            points: p.clone(),
-        })
-        .collect();
     let svg = output::scatter_plot_svg(
         "Case 4.2, first 200 m: accuracy against cost",
         "times real time (one core)",
         "leading wheelset lateral, largest difference from the reference, log10 (mm)",
-        &series,
+        &output::named_series(&points),
     )
     .unwrap();
     output::write_plot(&out.join("integrators_accuracy"), &svg).unwrap();

@@ -1707,6 +1707,8 @@ impl Ros2 {
             let mut err = f64::INFINITY;
             let mut worst = 0usize;
             let mut ok_eval = r.is_ok();
+            // the error's scale of component i over the step
+            let err_scale = |i: usize| scale[i] + opts.rtol * x[i].abs().max(ynew[i].abs());
             if ok_eval {
                 // the embedded estimate filtered through W^-1 (Shampine 1982): stiff components that the L-stable
                 // method damps anyway do not cut the step
@@ -1714,9 +1716,7 @@ impl Ros2 {
                 let mut s2 = 0.0;
                 let mut wmax = 0.0;
                 for i in 0..n {
-                    let e = f1[i];
-                    let sc = scale[i] + opts.rtol * x[i].abs().max(ynew[i].abs());
-                    let ratio = e / sc;
+                    let ratio = f1[i] / err_scale(i);
                     s2 += ratio * ratio;
                     if ratio.abs() > wmax {
                         wmax = ratio.abs();
@@ -1732,7 +1732,7 @@ impl Ros2 {
                 // the worst component's scaled estimate after the filter (in f1) and before it (in tmp): much
                 // larger before where the component is stiff at this step (h gamma |lambda| > 1, where the
                 // filtered estimate is O(h))
-                let sc = scale[worst] + opts.rtol * x[worst].abs().max(ynew[worst].abs());
+                let sc = err_scale(worst);
                 let (scaled, unfiltered) = if ok_eval {
                     (f1[worst] / sc, tmp[worst] / sc)
                 } else {

@@ -44,6 +44,26 @@ pub struct Series<'a> {
     pub points: Vec<(f64, f64)>,
 }
 
+/// Named point lists in the order their names first came: `point` joins the list of `name`, which starts if new
+/// (a plot's lines collected from rows in any order).
+pub fn push_named(lines: &mut Vec<(String, Vec<(f64, f64)>)>, name: String, point: (f64, f64)) {
+    match lines.iter_mut().find(|l| l.0 == name) {
+        Some(l) => l.1.push(point),
+        None => lines.push((name, vec![point])),
+    }
+}
+
+/// Named point lists as the series of a plot, one per list, in their order.
+pub fn named_series(lines: &[(String, Vec<(f64, f64)>)]) -> Vec<Series<'_>> {
+    lines
+        .iter()
+        .map(|(n, p)| Series {
+            name: n,
+            points: p.clone(),
+        })
+        .collect()
+}
+
 /// A line plot as SVG text: title, axis labels with units, one line per series, a legend.
 pub fn line_plot_svg(
     title: &str,

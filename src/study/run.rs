@@ -4,7 +4,7 @@
 
 use super::{write_json, StudyError};
 use crate::integrate::Options;
-use crate::output::{line_plot_svg, write_plot, Series};
+use crate::output::{line_plot_svg, write_plot};
 use crate::scenario::Scenario;
 use crate::simulate::{self, RunSummary};
 use std::path::{Path, PathBuf};
@@ -141,13 +141,7 @@ pub fn run(
     }
     if variants.len() > 1 {
         // the leading wheelset of every variant in one plot (the paper's Figs. 22-23 side by side)
-        let series: Vec<Series> = lines
-            .iter()
-            .map(|(n, p)| Series {
-                name: n,
-                points: p.clone(),
-            })
-            .collect();
+        let series = crate::output::named_series(&lines);
         let svg = line_plot_svg(
             &format!(
                 "case {}: lateral displacement of the leading wheelset",

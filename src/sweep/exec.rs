@@ -533,10 +533,7 @@ pub(crate) fn plot(m: &Manifest, t: &Table, out: &Path) -> Result<(), SweepError
         } else {
             others.join(", ")
         };
-        match lines.iter_mut().find(|l| l.0 == name) {
-            Some(l) => l.1.push((x, v)),
-            None => lines.push((name, vec![(x, v)])),
-        }
+        crate::output::push_named(&mut lines, name, (x, v));
     }
     if lines.is_empty() {
         return Ok(());
@@ -544,13 +541,7 @@ pub(crate) fn plot(m: &Manifest, t: &Table, out: &Path) -> Result<(), SweepError
     for l in &mut lines {
         l.1.sort_by(|a, b| a.0.total_cmp(&b.0));
     }
-    let series: Vec<crate::output::Series> = lines
-        .iter()
-        .map(|(n, p)| crate::output::Series {
-            name: n,
-            points: p.clone(),
-        })
-        .collect();
+    let series = crate::output::named_series(&lines);
     let svg = crate::output::line_plot_svg(
         &format!("{} over {}: {}", m.analysis.name(), m.base, m.keys[kx]),
         &m.keys[kx],
