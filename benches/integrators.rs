@@ -48,29 +48,38 @@ fn main() {
     );
     // the accuracy/cost curve: ROS2 from the default tolerance down to 50 times looser (what a looser accuracy
     // bound would buy), the same with the friction branches locked over a step, and ROS34PW2
-    let configs = [
-        (Method::Ros2, false, 1e-3),
-        (Method::Ros34pw2, false, 1e-3),
-        (Method::Ros34pw2, false, 3e-4),
-        (Method::Ros2, false, 3e-4),
-        (Method::Ros34pw2, false, 1e-4),
-        (Method::Ros2, false, 2e-3),
-        (Method::Ros2, false, 5e-3),
-        (Method::Ros2, false, 1e-2),
-        (Method::Ros2, false, 2e-2),
-        (Method::Ros2, false, 5e-2),
-        (Method::Ros2, true, 1e-3),
-        (Method::Ros2, true, 3e-3),
-        (Method::Ros2, true, 1e-2),
-        (Method::Ros2, true, 3e-2),
+    // (method, locked, rtol, fixed step): the explicit methods' fixed steps about the stability limit of the
+    // wagon's stiffest eigenvalues (integrate::RK4_STEP)
+    let configs: [(Method, bool, f64, Option<f64>); 20] = [
+        (Method::Ros2, false, 1e-3, None),
+        (Method::Ros34pw2, false, 1e-3, None),
+        (Method::Ros34pw2, false, 3e-4, None),
+        (Method::Ros2, false, 3e-4, None),
+        (Method::Ros34pw2, false, 1e-4, None),
+        (Method::Ros2, false, 2e-3, None),
+        (Method::Ros2, false, 5e-3, None),
+        (Method::Ros2, false, 1e-2, None),
+        (Method::Ros2, false, 2e-2, None),
+        (Method::Ros2, false, 5e-2, None),
+        (Method::Ros2, true, 1e-3, None),
+        (Method::Ros2, true, 3e-3, None),
+        (Method::Ros2, true, 1e-2, None),
+        (Method::Ros2, true, 3e-2, None),
+        (Method::Rk4, false, 1e-3, Some(0.25e-3)),
+        (Method::Rk4, false, 1e-3, Some(0.5e-3)),
+        (Method::Rk4, false, 1e-3, Some(0.625e-3)),
+        (Method::Rk4, false, 1e-3, Some(0.8e-3)),
+        (Method::Bs32, false, 1e-3, None),
+        (Method::Bs32, false, 1e-4, None),
     ];
     let simulated = distance / sc.speed;
     let mut walls = vec![Vec::new(); configs.len()];
     let mut last: Vec<Option<RunOutcome>> = configs.iter().map(|_| None).collect();
     for _ in 0..3 {
-        for (k, &(m, lock, rtol)) in configs.iter().enumerate() {
+        for (k, &(m, lock, rtol, step)) in configs.iter().enumerate() {
             let opts = Options {
                 lock_modes: lock,
+                fixed_step: step,
                 ..options(m, rtol)
             };
             let r = run_variant(&sc, pair, &table, distance, &opts, None);
@@ -80,10 +89,15 @@ fn main() {
             last[k] = Some(r);
         }
     }
-    let header = "method,locked,rtol,steps,rejected,rhs,wall_s_median,real_time_factor,wheelset_1_y_diff_mm,adapter_1R_flong_diff_kN,wheel_1R_Q_diff_kN,error";
+    let header = "method,locked,rtol,step_ms,steps,rejected,rhs,wall_s_median,real_time_factor,wheelset_1_y_diff_mm,adapter_1R_flong_diff_kN,wheel_1R_Q_diff_kN,error";
     let mut csv = format!("{header}\n");
     let mut points: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-    for (k, &(m, lock, rtol)) in configs.iter().enumerate() {
+    for (k, &(m, lock, rtol, step)) in configs.iter().enumerate() {
+        // a fixed step has no tolerance
+        let (rtol, step) = match step {
+            Some(h) => (String::new(), format!("{}", 1e3 * h)),
+            None => (format!("{rtol:e}"), String::new()),
+        };
         let line = match last[k].take().unwrap() {
             Ok((h, s)) => {
                 let diff = |c: &str| {
@@ -94,10 +108,20 @@ fn main() {
                 };
                 let wall = median(walls[k].clone());
                 let dy = 1e3 * diff("wheelset_1_y_m");
-                let name = format!("{}{}", m.name(), if lock { ", locked" } else { "" });
+                let name = format!(
+                    "{}{}",
+                    m.name(),
+                    if lock {
+                        ", locked"
+                    } else if m.is_explicit() && !step.is_empty() {
+                        ", fixed step"
+                    } else {
+                        ""
+                    }
+                );
                 output::push_named(&mut points, name, (simulated / wall, dy.log10()));
                 format!(
-                    "{},{lock},{rtol:e},{},{},{},{wall:.2},{:.1},{dy:.3},{:.2},{:.2},",
+                    "{},{lock},{rtol},{step},{},{},{},{wall:.2},{:.1},{dy:.3},{:.2},{:.2},",
                     m.name(),
                     s.steps,
                     s.rejected_steps,
@@ -110,7 +134,7 @@ fn main() {
             // a run that fails (too loose to stay on the rails, for example) is a row of the table too (no point
             // in the plot); the message on one line, so that the CSV keeps one row per run
             Err((_, s, e)) => format!(
-                "{},{lock},{rtol:e},{},{},{},,,,,,\"{}\"",
+                "{},{lock},{rtol},{step},{},{},{},,,,,,\"{}\"",
                 m.name(),
                 s.steps,
                 s.rejected_steps,

@@ -4,11 +4,13 @@
 //! integrator's counts, and the accuracy against runs at 10 times (first 200 m) and 100 times (first 40 m)
 //! tighter tolerances (largest differences of the leading wheelset's lateral displacement, an adapter force and a
 //! wheel load); each also with the friction branches locked over a step (`Options::lock_modes`, the lines named
-//! `..._locked`; its runs interleaved with the default's, its accuracy against the same unlocked tight runs). Baseline in the same
+//! `..._locked`; its runs interleaved with the default's, its accuracy against the same unlocked tight runs), and
+//! with the explicit Bogacki-Shampine 3(2) pair at the default tolerance (`Method::Bs32`, the lines named
+//! `..._bs32`, likewise). Baseline in the same
 //! run: the cost of one right-hand side evaluation and of one Jacobian, so that machines can be compared.
 
 use std::time::Instant;
-use threepiece::integrate::Options;
+use threepiece::integrate::{Method, Options};
 use threepiece::scenario::Scenario;
 use threepiece::simulate::{default_table, run_variant, system_config};
 use threepiece::system::{System, N_X};
@@ -114,12 +116,18 @@ fn main() {
         lock_modes: true,
         ..opts
     };
-    let (mut walls, mut walls_locked) = (Vec::new(), Vec::new());
-    let (mut last, mut last_locked) = (None, None);
+    // the explicit Bogacki-Shampine pair at the default tolerance
+    let bs32 = Options {
+        method: Method::Bs32,
+        ..opts
+    };
+    let (mut walls, mut walls_locked, mut walls_bs32) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut last, mut last_locked, mut last_bs32) = (None, None, None);
     for _ in 0..3 {
         for (o, w, l) in [
             (&opts, &mut walls, &mut last),
             (&locked, &mut walls_locked, &mut last_locked),
+            (&bs32, &mut walls_bs32, &mut last_bs32),
         ] {
             let (_, s) = run_variant(&sc, pair, &table, sc.distance, o, None)
                 .map_err(|e| e.2)
@@ -129,7 +137,11 @@ fn main() {
         }
     }
     let simulated = sc.distance / sc.speed;
-    for (name, w, s) in [("", walls, last), ("_locked", walls_locked, last_locked)] {
+    for (name, w, s) in [
+        ("", walls, last),
+        ("_locked", walls_locked, last_locked),
+        ("_bs32", walls_bs32, last_bs32),
+    ] {
         let s = s.unwrap();
         let wall = median(w);
         println!("case_4_2{name}_wall_s_median,{wall:.3}");
@@ -148,7 +160,7 @@ fn main() {
             .map_err(|e| e.2)
             .unwrap();
         // the default and the locked branches, each against the same (unlocked) tight run
-        for (name, o) in [("", &opts), ("_locked", &locked)] {
+        for (name, o) in [("", &opts), ("_locked", &locked), ("_bs32", &bs32)] {
             let (a, _) = run_variant(&sc, pair, &table, d, o, None)
                 .map_err(|e| e.2)
                 .unwrap();
@@ -196,10 +208,23 @@ fn main() {
     let (b, _) = run_variant(&sc1, pair1, &table, 120.0, &opts.tighter(10.0), None)
         .map_err(|e| e.2)
         .unwrap();
-    for (name, o) in [("", &opts), ("_locked", &locked)] {
+    for (name, o) in [("", &opts), ("_locked", &locked), ("_bs32", &bs32)] {
         let (a, _) = run_variant(&sc1, pair1, &table, 120.0, o, None)
             .map_err(|e| e.2)
             .unwrap();
+        // the largest differences where the wheel loads swing (7-206 kN in this stretch)
+        let diff = |c: &str| {
+            let (x, y) = (a.column(c).unwrap(), b.column(c).unwrap());
+            x.iter()
+                .zip(&y)
+                .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()))
+        };
+        println!(
+            "accuracy_case_4_1_0.25_0.2_120m_vs_10x_tighter{name},wheelset_1_y_max_diff_mm,{:.4},adapter_1R_flong_max_diff_N,{:.1},wheel_1R_Q_max_diff_N,{:.1}",
+            1e3 * diff("wheelset_1_y_m"),
+            diff("adapter_1R_flong_N"),
+            diff("wheel_1R_Q_N")
+        );
         let (worst, moving) = state_fractions(&a, &b);
         println!(
             "accuracy_case_4_1_0.25_0.2_120m_vs_10x_tighter{name},adapter_state_fraction_max_diff_pct,stick,{:.2},static_limit,{:.2},slip,{:.2},of_largest_not_stuck_pct,{:.2}",

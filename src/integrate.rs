@@ -89,14 +89,106 @@ pub enum Method {
     /// order 3 for any W, embedded order 2, L-stable and stiffly accurate; 3 new right-hand sides and 5 solves a
     /// step against ROS2's 1 and 3
     Ros34pw2,
+    /// The classical explicit Runge-Kutta method (Kutta 1901): 4 stages, order 4, fixed steps
+    /// ([`Options::fixed_step`]; by default [`RK4_STABILITY_FRACTION`] of the stability limit that the Jacobian's
+    /// eigenvalues at the start give, at most [`RK4_STEP`]), no linear solve. Stable while every
+    /// eigenvalue `lambda` of the Jacobian has `h lambda` inside its stability region (to -2.785 on the real axis,
+    /// +-2.828 on the imaginary); a step beyond it diverges ([`IntegrationError::NotFinite`]).
+    Rk4,
+    /// Bogacki & Shampine's explicit 3(2) pair (1989, Appl. Math. Lett. 2(4); MATLAB's ode23): 4 stages, the last
+    /// the next step's first (3 right-hand sides a step), order 3, error control by the embedded order 2; stable to
+    /// -2.51 on the real axis. The error control also holds the step within the stability limit.
+    Bs32,
 }
 
+/// [`Method::Rk4`]'s largest default step (s), for accuracy: on case 4.2's first 200 m, 0.5 ms is as close to a
+/// converged run as ROS2 at its default tolerance (0.055 mm, 0.93 kN, 2.2 kN against 0.057 mm, 1.1 kN, 8.3 kN;
+/// 0.8 ms 0.17 mm, 2.8 kN, 3.7 kN: `cargo bench --bench integrators`, docs/performance.md).
+pub const RK4_STEP: f64 = 0.5e-3;
+
+/// The fraction of the stability limit at the start that [`Method::Rk4`]'s default step takes: along case 4.2's
+/// first 200 m the Jacobian's stiffest eigenvalues (real, the wheelsets' creep damping in pitch, longitudinal and
+/// yaw: -3,200 to -5,000 1/s, measured every second once, docs/performance.md) put RK4's limit at 0.84 to 1.3
+/// times its value at the start (0.670 ms); 0.75 stays below the lowest.
+pub const RK4_STABILITY_FRACTION: f64 = 0.75;
+
+/// RK4's stability polynomial `R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24` (the amplification of y' = lambda y over a
+/// step, z = h lambda).
+pub fn rk4_amplification(z: nalgebra::Complex<f64>) -> nalgebra::Complex<f64> {
+    1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
+}
+
+/// The largest step h for which `h lambda` stays in RK4's stability region along the ray from 0 (|R| <= 1 from
+/// small steps up), for an eigenvalue with a negative real part; infinite for the others (a growing or neutral
+/// mode of the model is not the method's to damp).
+pub fn rk4_stability_limit(lambda: nalgebra::Complex<f64>) -> f64 {
+    let r = lambda.norm();
+    if !(lambda.re < 0.0 && r > 0.0) {
+        return f64::INFINITY;
+    }
+    // |z| up to 3 (the region lies within |z| < 2.9); the first step out, refined by bisection
+    let stable = |s: f64| rk4_amplification(lambda * (s / r)).norm() <= 1.0;
+    let mut s = 1e-3;
+    while s < 3.0 && stable(s * 1.01) {
+        s *= 1.01;
+    }
+    let (mut lo, mut hi) = (s, s * 1.01);
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if stable(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo / r
+}
+
+/// An explicit Runge-Kutta method's Butcher tableau: `k_i = F(t + c_i h, y + h sum_j a_ij k_j)`,
+/// `y_new = y + h sum_i b_i k_i`, and with an embedded pair the error estimate `h sum_i e_i k_i`
+/// (`e = b - b_hat`). `fsal`: the last stage is at `(t + h, y_new)`, the next step's first.
+struct Tableau {
+    c: &'static [f64],
+    a: &'static [&'static [f64]],
+    b: &'static [f64],
+    e: Option<&'static [f64]>,
+    fsal: bool,
+}
+
+const RK4: Tableau = Tableau {
+    c: &[0.0, 0.5, 0.5, 1.0],
+    a: &[&[], &[0.5], &[0.0, 0.5], &[0.0, 0.0, 1.0]],
+    b: &[1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0],
+    e: None,
+    fsal: false,
+};
+
+/// Bogacki & Shampine (1989), b_hat = (7/24, 1/4, 1/3, 1/8)
+const BS32: Tableau = Tableau {
+    c: &[0.0, 0.5, 0.75, 1.0],
+    a: &[
+        &[],
+        &[0.5],
+        &[0.0, 0.75],
+        &[2.0 / 9.0, 1.0 / 3.0, 4.0 / 9.0],
+    ],
+    b: &[2.0 / 9.0, 1.0 / 3.0, 4.0 / 9.0, 0.0],
+    e: Some(&[
+        2.0 / 9.0 - 7.0 / 24.0,
+        1.0 / 3.0 - 1.0 / 4.0,
+        4.0 / 9.0 - 1.0 / 3.0,
+        -1.0 / 8.0,
+    ]),
+    fsal: true,
+};
+
 impl Method {
-    /// gamma of `W = I - gamma h J`
+    /// gamma of `W = I - gamma h J` (the W-methods)
     fn gamma(self) -> f64 {
         match self {
             Method::Ros2 => 1.0 + std::f64::consts::FRAC_1_SQRT_2,
             Method::Ros34pw2 => ros34pw2::GAMMA,
+            Method::Rk4 | Method::Bs32 => 0.0,
         }
     }
 
@@ -104,8 +196,23 @@ impl Method {
     fn error_exponent(self) -> f64 {
         match self {
             Method::Ros2 => -0.5,
-            Method::Ros34pw2 => -1.0 / 3.0,
+            Method::Ros34pw2 | Method::Bs32 => -1.0 / 3.0,
+            Method::Rk4 => 0.0,
         }
+    }
+
+    /// The explicit methods' tableau; None for the W-methods.
+    fn tableau(self) -> Option<&'static Tableau> {
+        match self {
+            Method::Rk4 => Some(&RK4),
+            Method::Bs32 => Some(&BS32),
+            Method::Ros2 | Method::Ros34pw2 => None,
+        }
+    }
+
+    /// True for the explicit methods (no Jacobian, no linear solves, no locking of the friction branches).
+    pub fn is_explicit(self) -> bool {
+        self.tableau().is_some()
     }
 
     /// The name used on the command line and in outputs.
@@ -113,13 +220,17 @@ impl Method {
         match self {
             Method::Ros2 => "ros2",
             Method::Ros34pw2 => "ros34pw2",
+            Method::Rk4 => "rk4",
+            Method::Bs32 => "bs32",
         }
     }
 
     /// Every method by its name, for parsing.
-    const CHOICES: [(&'static str, Method); 2] = [
+    const CHOICES: [(&'static str, Method); 4] = [
         (Method::Ros2.name(), Method::Ros2),
         (Method::Ros34pw2.name(), Method::Ros34pw2),
+        (Method::Rk4.name(), Method::Rk4),
+        (Method::Bs32.name(), Method::Bs32),
     ];
 }
 
@@ -277,7 +388,7 @@ pub enum IntegrationError {
         worst: &'static str,
         value: f64,
     },
-    #[error("integration failed at t = {t:.6} s: state component `{component}` is {value} (not finite). Hint: the model diverged, typically a derailment or an unstable parameter set")]
+    #[error("integration failed at t = {t:.6} s: state component `{component}` is {value} (not finite). Hint: the model diverged, typically a derailment or an unstable parameter set; with an explicit integrator (rk4, bs32 with fixed steps) also a step beyond its stability limit: take a smaller --step-ms")]
     NotFinite {
         t: f64,
         component: &'static str,
@@ -1533,6 +1644,9 @@ impl Ros2 {
         dt_out: f64,
         mut observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
     ) -> Result<(), IntegrationError> {
+        if let Some(tab) = self.opts.method.tableau() {
+            return self.run_explicit(tab, p, x, t0, t1, dt_out, observe);
+        }
         let opts = self.opts;
         let (st, t_state) = (&mut self.stats, &mut self.t);
         let gamma = opts.method.gamma();
@@ -1567,8 +1681,8 @@ impl Ros2 {
         // ROS34PW2's stages and coefficients
         let tw = ros34pw2::transformed();
         let mut u = match opts.method {
-            Method::Ros2 => Vec::new(),
             Method::Ros34pw2 => vec![vec![0.0; n]; 4],
+            Method::Ros2 | Method::Rk4 | Method::Bs32 => Vec::new(),
         };
         let expo = opts.method.error_exponent();
         let scale: Vec<f64> = (0..n).map(|i| p.atol(i, &opts)).collect();
@@ -1703,6 +1817,9 @@ impl Ros2 {
                     }
                     r
                 }
+                Method::Rk4 | Method::Bs32 => {
+                    unreachable!("the explicit methods run in run_explicit")
+                }
             };
             let mut err = f64::INFINITY;
             let mut worst = 0usize;
@@ -1822,6 +1939,248 @@ impl Ros2 {
             }
         }
         Ok(())
+    }
+
+    /// The explicit methods ([`Method::Rk4`], [`Method::Bs32`]): the same outputs, failures and statistics as the
+    /// W-methods (no Jacobians, no factorisations), the states at output times by the cubic Hermite interpolant of
+    /// the step's ends and their derivatives (of the methods' order 3-4, where the W-methods interpolate
+    /// linearly). Fixed steps ([`Options::fixed_step`], for RK4 by default from the spectrum at the start, [`Method::Rk4`]) are all accepted; with an
+    /// embedded pair and no fixed step the error control sets the step as for the W-methods (unfiltered: an
+    /// explicit method has no W).
+    #[allow(clippy::too_many_arguments)]
+    fn run_explicit<P: Problem>(
+        &mut self,
+        tab: &Tableau,
+        p: &mut P,
+        x: &mut [f64],
+        t0: f64,
+        t1: f64,
+        dt_out: f64,
+        mut observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
+    ) -> Result<(), IntegrationError> {
+        let opts = self.opts;
+        let (st, t_state) = (&mut self.stats, &mut self.t);
+        let n = p.dim();
+        assert_eq!(
+            x.len(),
+            n,
+            "state of {} components for a problem of {n}",
+            x.len()
+        );
+        let stages = tab.b.len();
+        // without a step given, RK4's from the spectrum of the Jacobian at the start
+        let fixed_h = match (opts.fixed_step, tab.e) {
+            (Some(h), _) => Some(h),
+            (None, Some(_)) => None,
+            (None, None) => {
+                let mut jac = DMatrix::<f64>::zeros(n, n);
+                p.jacobian(t0, x, &mut jac)?;
+                st.jac_evals += 1;
+                let limit = jac
+                    .complex_eigenvalues()
+                    .iter()
+                    .map(|&l| rk4_stability_limit(l))
+                    .fold(f64::INFINITY, f64::min);
+                let h = RK4_STEP.min(RK4_STABILITY_FRACTION * limit);
+                log::info!(
+                    "rk4: step {:.3} ms (the stability limit at the start {:.3} ms, times {RK4_STABILITY_FRACTION}; \
+                     at most {:.3} ms)",
+                    1e3 * h,
+                    1e3 * limit,
+                    1e3 * RK4_STEP
+                );
+                Some(h)
+            }
+        };
+        let fixed = fixed_h.map(|hf| {
+            let steps = ((t1 - t0) / hf - 1e-9).ceil().max(1.0);
+            ((t1 - t0) / steps, steps as usize)
+        });
+        let mut k = vec![vec![0.0; n]; stages];
+        // F at the step's end (the next step's first stage)
+        let mut f_end = vec![0.0; n];
+        let mut y = vec![0.0; n];
+        let mut ynew = vec![0.0; n];
+        let mut xo = vec![0.0; n];
+        let mut tmp = vec![0.0; n];
+        let expo = opts.method.error_exponent();
+        let scale: Vec<f64> = (0..n).map(|i| p.atol(i, &opts)).collect();
+        let mut t = t0;
+        let mut h = fixed.map_or(opts.h_init, |(hf, _)| hf);
+        let mut next_out = t0;
+        p.rhs_for_output(t, x, &mut k[0])?;
+        st.rhs_evals += 1;
+        if observe(t, x, p).is_break() {
+            return Ok(());
+        }
+        next_out += dt_out;
+        let trace = std::env::var_os("THREEPIECE_TRACE").is_some();
+        let (mut err_prev, mut rejected_before) = (1.0f64, false);
+        while t < t1 - 1e-12 {
+            if st.steps + st.rejected >= opts.max_steps {
+                return Err(IntegrationError::TooManySteps { t, steps: st.steps });
+            }
+            if crate::interrupt::requested() {
+                return Err(IntegrationError::Interrupted {
+                    t,
+                    signal: crate::interrupt::signal_name(),
+                });
+            }
+            h = match fixed {
+                Some((hf, _)) => hf,
+                None => h.min(opts.h_max).min(t1 - t),
+            };
+            // the stages; k[0] holds F(t, x)
+            let mut r = Ok(());
+            for s in 1..stages {
+                combine(&mut y, x, h, tab.a[s], &k);
+                r = p.rhs(t + tab.c[s] * h, &y, &mut k[s]);
+                st.rhs_evals += 1;
+                if r.is_err() {
+                    break;
+                }
+            }
+            let mut err = 0.0;
+            let mut worst = 0usize;
+            if r.is_ok() {
+                combine(&mut ynew, x, h, tab.b, &k);
+                if let (Some(e), None) = (tab.e, fixed) {
+                    tmp.fill(0.0);
+                    combine_add(&mut tmp, h, e, &k);
+                    let mut s2 = 0.0;
+                    let mut wmax = 0.0;
+                    for i in 0..n {
+                        let ratio = tmp[i] / (scale[i] + opts.rtol * x[i].abs().max(ynew[i].abs()));
+                        s2 += ratio * ratio;
+                        if ratio.abs() > wmax {
+                            wmax = ratio.abs();
+                            worst = i;
+                        }
+                    }
+                    err = (s2 / n as f64).sqrt();
+                }
+            }
+            if trace {
+                log::debug!(
+                    "t {t:.5} h {h:.3e} err {err:.3e} worst {worst} {}",
+                    p.component_name(worst)
+                );
+            }
+            let accept = match fixed {
+                Some(_) => {
+                    if let Err(e) = r {
+                        return Err(e);
+                    }
+                    true
+                }
+                None => r.is_ok() && err.is_finite() && err <= 1.0,
+            };
+            if accept {
+                // F at the end: the last stage where it is there (FSAL), else one more evaluation, which the next
+                // step takes as its first stage
+                if tab.fsal {
+                    std::mem::swap(&mut f_end, &mut k[stages - 1]);
+                } else {
+                    p.rhs(t + h, &ynew, &mut f_end)?;
+                    st.rhs_evals += 1;
+                }
+                let mut stop = false;
+                while !stop && next_out <= t + h + 1e-12 && next_out <= t1 + 1e-12 {
+                    // cubic Hermite between (x, k[0]) and (ynew, f_end)
+                    let th = ((next_out - t) / h).clamp(0.0, 1.0);
+                    let (t2, t3) = (th * th, th * th * th);
+                    let (h00, h10, h01, h11) = (
+                        2.0 * t3 - 3.0 * t2 + 1.0,
+                        t3 - 2.0 * t2 + th,
+                        3.0 * t2 - 2.0 * t3,
+                        t3 - t2,
+                    );
+                    for i in 0..n {
+                        xo[i] = h00 * x[i] + h10 * h * k[0][i] + h01 * ynew[i] + h11 * h * f_end[i];
+                    }
+                    if p.rhs_for_output(next_out, &xo, &mut tmp).is_ok() {
+                        stop = observe(next_out, &xo, p).is_break();
+                    }
+                    next_out += dt_out;
+                }
+                x.copy_from_slice(&ynew);
+                std::mem::swap(&mut k[0], &mut f_end);
+                t += h;
+                st.steps += 1;
+                if let Some((hf, steps)) = fixed {
+                    t = if st.steps >= steps {
+                        t1
+                    } else {
+                        t0 + st.steps as f64 * hf
+                    };
+                }
+                *t_state = t;
+                if let Some((i, v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                    return Err(IntegrationError::NotFinite {
+                        t,
+                        component: p.component_name(i),
+                        value: *v,
+                    });
+                }
+                if stop {
+                    return Ok(());
+                }
+                if fixed.is_none() {
+                    // PI control (Gustafsson 1991, ACM TOMS 17(4), for explicit methods at their stability limit,
+                    // where the I controller alone alternates accepted and rejected steps): err^(-0.7/k)
+                    // err_prev^(0.4/k), k = embedded order + 1; no growth right after a rejection. Measured on
+                    // case 4.2's first 200 m: 23,587 steps and 2,490 rejected against 20,526 and 8,192 with
+                    // err^(-1/k) alone, 0.32 s against 0.35-0.36 s (docs/performance.md)
+                    let k = -1.0 / expo;
+                    let e = err.max(1e-10);
+                    let mut fac = 0.9 * e.powf(-0.7 / k) * err_prev.powf(0.4 / k);
+                    if rejected_before {
+                        fac = fac.min(1.0);
+                    }
+                    h *= fac.clamp(0.2, 5.0);
+                    err_prev = e;
+                    rejected_before = false;
+                }
+            } else {
+                st.rejected += 1;
+                rejected_before = true;
+                let fac = if err.is_finite() && r.is_ok() {
+                    (0.9 * err.powf(expo)).clamp(0.1, 0.5)
+                } else {
+                    0.25
+                };
+                h *= fac;
+                if h < opts.h_min {
+                    let value = if r.is_ok() { err } else { f64::NAN };
+                    r?;
+                    return Err(IntegrationError::StepSizeTooSmall {
+                        t,
+                        h,
+                        worst: p.component_name(worst),
+                        value,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `y = x + h sum_j a_j k_j` over the coefficients given (a stage's row of the tableau, or its weights).
+fn combine(y: &mut [f64], x: &[f64], h: f64, a: &[f64], k: &[Vec<f64>]) {
+    y.copy_from_slice(x);
+    combine_add(y, h, a, k);
+}
+
+/// `y += h sum_j a_j k_j`, one vector at a time (the zero coefficients skipped).
+fn combine_add(y: &mut [f64], h: f64, a: &[f64], k: &[Vec<f64>]) {
+    for (&aj, kj) in a.iter().zip(k) {
+        if aj != 0.0 {
+            let c = h * aj;
+            for (yi, &ki) in y.iter_mut().zip(kj) {
+                *yi += c * ki;
+            }
+        }
     }
 }
 

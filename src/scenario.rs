@@ -26,6 +26,7 @@
 //! [integrator]
 //! rtol = 1e-3
 //! lock_modes = false            # the friction laws' branches locked over a step (see `integrate::Options`)
+//! method = "ros2"               # ros2 | ros34pw2 | rk4 | bs32 (`integrate::Method`; `run --integrator` overrides)
 //! [contact]                     # the contact table (default: S1002 on the benchmark UIC60 1:40, 1435 mm)
 //! gauge_mm = 1067.0; flange_back_mm = 992.0; rail = "uic60"   # or "uic60_true"
 //! rail_inclination_1_in = 40.0  # a further tilt of the rail profile
@@ -124,6 +125,9 @@ pub struct Scenario {
     /// `[integrator] lock_modes`: discontinuity locking of the friction laws' branches
     /// ([`crate::integrate::Options::lock_modes`]); false by default
     pub lock_modes: bool,
+    /// `[integrator] method`: the integrator of `run` and of the nonlinear critical-speed search
+    /// ([`crate::integrate::Method`]); ROS2 by default
+    pub method: crate::integrate::Method,
     /// speeds at which `run` simulates every pair (m/s); the first is `speed`
     pub speeds: Vec<f64>,
     pub stability: StabilitySettings,
@@ -543,6 +547,7 @@ enum RawComponent {
 struct RawIntegrator {
     rtol: Option<f64>,
     lock_modes: Option<bool>,
+    method: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -853,6 +858,25 @@ impl Check<'_> {
             .as_ref()
             .and_then(|it| it.lock_modes)
             .unwrap_or(false);
+        let method = match raw.integrator.as_ref().and_then(|it| it.method.as_deref()) {
+            None => crate::integrate::Method::default(),
+            Some(m) => m.parse().map_err(|_| ScenarioError::Choice {
+                file: file.to_path_buf(),
+                field: "integrator.method".into(),
+                value: m.to_string(),
+                expected: "ros2, ros34pw2, rk4 or bs32".into(),
+            })?,
+        };
+        if method.is_explicit() && lock_modes {
+            return Err(ScenarioError::Choice {
+                file: file.to_path_buf(),
+                field: "integrator.method".into(),
+                value: method.name().into(),
+                expected: "a W-method (ros2 or ros34pw2) with `lock_modes = true`: an explicit method evaluates \
+                           each stage's own friction branches"
+                    .into(),
+            });
+        }
         let rtol = match raw.integrator {
             None => 1e-3,
             Some(it) => self.opt(
@@ -1022,6 +1046,7 @@ impl Check<'_> {
             irregularities,
             rtol,
             lock_modes,
+            method,
         })
     }
 

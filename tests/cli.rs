@@ -457,3 +457,126 @@ fn critical_speed_takes_the_integrators_tolerance() {
         assert!(err.contains(expect), "{flags:?}: {err}");
     }
 }
+
+/// The explicit integrators from the command line and the scenario: `run --integrator bs32|rk4`, `--step-ms`,
+/// `[integrator] method`, `critical-speed --integrator`; the settings that do not apply to the chosen integrator are
+/// refused with a message naming them.
+#[test]
+fn the_explicit_integrators_and_their_refusals() {
+    let d = tmp("explicit");
+    let summary = |out: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+    };
+    // rk4 at a given fixed step: exactly distance / speed / step steps, none rejected, no factorisation
+    let out = d.join("rk4");
+    succeeded(
+        bin()
+            .args(["run", "4.2", "--distance-m", "4", "--integrator", "rk4"])
+            .args(["--step-ms", "0.25", "--out"])
+            .arg(&out),
+    );
+    let s = summary(&out);
+    assert_eq!(
+        s["steps"].as_u64(),
+        Some(800),
+        "4 m at 20 m/s in 0.25 ms steps"
+    );
+    assert_eq!(s["rejected_steps"].as_u64(), Some(0));
+    assert_eq!(s["factorisations"].as_u64(), Some(0));
+    // bs32 chosen by the scenario: error-controlled, no factorisation
+    let sc = d.join("bs32.toml");
+    let text =
+        String::from_utf8(succeeded(bin().args(["cases", "--print", "4.2"])).stdout).unwrap();
+    std::fs::write(&sc, format!("{text}\n[integrator]\nmethod = \"bs32\"\n")).unwrap();
+    let out = d.join("bs32");
+    succeeded(
+        bin()
+            .args(["run"])
+            .arg(&sc)
+            .args(["--distance-m", "4", "--out"])
+            .arg(&out),
+    );
+    let s = summary(&out);
+    assert_eq!(s["factorisations"].as_u64(), Some(0), "{s}");
+    assert!(s["steps"].as_u64().unwrap() > 0);
+    let bad_sc = d.join("bad.toml");
+    std::fs::write(
+        &bad_sc,
+        format!("{text}\n[integrator]\nmethod = \"euler\"\n"),
+    )
+    .unwrap();
+    let locked_sc = d.join("locked.toml");
+    std::fs::write(
+        &locked_sc,
+        format!("{text}\n[integrator]\nmethod = \"rk4\"\nlock_modes = true\n"),
+    )
+    .unwrap();
+    let (bad, locked) = (
+        bad_sc.display().to_string(),
+        locked_sc.display().to_string(),
+    );
+    for (args, expect) in [
+        (
+            vec!["run", "4.2", "--integrator", "rk4", "--rtol", "1e-3"],
+            "--rtol",
+        ),
+        (
+            vec!["run", "4.2", "--integrator", "rk4", "--step-ms", "0"],
+            "(0, 10] ms",
+        ),
+        (
+            vec!["run", "4.2", "--integrator", "rk4", "--step-ms", "NaN"],
+            "(0, 10] ms",
+        ),
+        (
+            vec!["run", "4.2", "--step-ms", "0.5"],
+            "explicit integrators",
+        ),
+        (
+            vec!["run", "4.2", "--integrator", "bs32", "--lock-modes"],
+            "--no-lock-modes",
+        ),
+        (
+            vec!["run", "4.2", "--integrator", "bs32", "--jac-age", "5"],
+            "no Jacobian",
+        ),
+        (vec!["run", &bad], "integrator.method"),
+        (vec!["run", &locked], "lock_modes"),
+        (
+            vec!["critical-speed", "4.4", "--integrator", "bs32"],
+            "--method nonlinear",
+        ),
+    ] {
+        let o = bin()
+            .args(&args)
+            .arg("--out")
+            .arg(d.join("refused"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains(expect) && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
+    }
+    // critical-speed records the integrator it ran
+    let out = d.join("cs");
+    succeeded(
+        bin()
+            .args([
+                "critical-speed",
+                "4.4",
+                "--method",
+                "nonlinear",
+                "--integrator",
+                "bs32",
+            ])
+            .args(["--v-min", "16", "--v-max", "18", "--v-step", "2", "--out"])
+            .arg(&out),
+    );
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("critical_speed.json")).unwrap())
+            .unwrap();
+    assert_eq!(j["integrator"].as_str(), Some("bs32"));
+}

@@ -405,6 +405,172 @@ fn ros34pw2_is_third_order_with_any_jacobian() {
     assert!(errs[0] < 1e-8, "{}", fmt(&errs, "e"));
 }
 
+/// The explicit methods with fixed steps: RK4 of order 4 and Bogacki-Shampine's 3(2) pair of order 3, on the
+/// damped oscillator and the logistic equation (closed forms); neither asks for a Jacobian.
+#[test]
+fn the_explicit_methods_have_their_order() {
+    for (method, order) in [(Method::Rk4, 4.0), (Method::Bs32, 3.0)] {
+        let (errs, ord) = oscillator_errors(Jac::Exact, 1, method);
+        assert_order(&format!("{method:?}, oscillator"), &errs, &ord, order, 0.2);
+        let (errs, ord) = logistic_errors(60, Jac::Exact, 1, method);
+        assert_order(&format!("{method:?}, logistic"), &errs, &ord, order, 0.25);
+    }
+}
+
+/// y' = -lambda y.
+struct Decay(f64);
+
+impl Problem for Decay {
+    type Lu = DenseLu;
+
+    fn dim(&self) -> usize {
+        1
+    }
+
+    fn rhs(&mut self, _t: f64, x: &[f64], f: &mut [f64]) -> Result<(), IntegrationError> {
+        f[0] = -self.0 * x[0];
+        Ok(())
+    }
+
+    fn jacobian(
+        &mut self,
+        _t: f64,
+        _x: &[f64],
+        jac: &mut DMatrix<f64>,
+    ) -> Result<(), IntegrationError> {
+        jac[(0, 0)] = -self.0;
+        Ok(())
+    }
+}
+
+/// RK4's amplification over a step of y' = -lambda y is its stability polynomial R(z) = 1 + z + z^2/2 + z^3/6 +
+/// z^4/24 at z = -h lambda, exactly (to rounding): inside the stability boundary at z = -2.7 (|R| = 0.879) the
+/// solution decays, beyond it at z = -2.9 (|R| = 1.187) it grows, as RK4's real-axis limit -2.785 says; and
+/// `rk4_stability_limit` finds that limit (the root of R(z) = -1... +1 on the negative real axis, -2.7853).
+#[test]
+fn rk4_amplifies_by_its_stability_polynomial() {
+    use threepiece::integrate::{rk4_amplification, rk4_stability_limit};
+    for (z, grows) in [(-2.7f64, false), (-2.9, true), (-1.0, false)] {
+        let lambda = 1000.0;
+        let h = -z / lambda;
+        let n = 50;
+        let x = fixed(&mut Decay(lambda), &[1.0], n as f64 * h, h, 1, Method::Rk4);
+        let r = 1.0 + z + z * z / 2.0 + z.powi(3) / 6.0 + z.powi(4) / 24.0;
+        assert!((rk4_amplification(nalgebra::Complex::new(z, 0.0)).re - r).abs() < 1e-14);
+        let expected = r.powi(n);
+        eprintln!("z {z}: R {r:.4}, x_n {:.6e}, R^n {expected:.6e}", x[0]);
+        assert!(
+            (x[0] - expected).abs() <= 1e-12 * expected.abs(),
+            "z {z}: x_n {} against R^n = {expected:e}",
+            x[0]
+        );
+        assert_eq!(x[0].abs() > 1.0, grows, "z {z}");
+    }
+    // the real-axis limit: |R(-2.78529...)| = 1 (the root of R(z) = 1 besides 0 on the negative axis)
+    let limit = rk4_stability_limit(nalgebra::Complex::new(-1.0, 0.0));
+    assert!(
+        (limit - 2.785_293_563).abs() < 1e-6,
+        "real-axis limit {limit}"
+    );
+    // on the imaginary axis 2 sqrt 2
+    let limit = rk4_stability_limit(nalgebra::Complex::new(-1e-12, 1.0));
+    assert!(
+        (limit - 8f64.sqrt()).abs() < 1e-4,
+        "imaginary-axis limit {limit}"
+    );
+    // a growing mode is not the method's to damp
+    assert!(rk4_stability_limit(nalgebra::Complex::new(1.0, 0.0)).is_infinite());
+}
+
+/// The explicit Bogacki-Shampine pair with error control: on the lightly damped oscillator over 5 periods (some
+/// hundreds of steps) the global error is proportional to rtol (tolerance proportionality: err / rtol the same
+/// within 1.5 times over three decades) and below 4 rtol per period of the amplitude (the local error is
+/// controlled per step, so the global error grows with the periods run; measured 8.6-9.6 rtol over the 5).
+#[test]
+fn bs32_adaptive_error_follows_its_tolerance() {
+    let mut errs = Vec::new();
+    for rtol in [1e-3, 1e-4, 1e-5, 1e-6] {
+        let osc = Oscillator {
+            zeta: 0.05,
+            omega: 2.0 * std::f64::consts::PI,
+            jac: Jac::Exact,
+        };
+        let mut p = osc;
+        let opts = Options {
+            rtol,
+            atol_pos: rtol,
+            h_init: 1e-3,
+            h_max: 1.0,
+            method: Method::Bs32,
+            ..Options::default()
+        };
+        let mut ros = Ros2::new(opts);
+        let mut x = vec![1.0, 0.0];
+        let st = ros
+            .integrate(&mut p, &mut x, 0.0, 5.0, 5.0, |_, _, _| {})
+            .unwrap();
+        assert_eq!(ros.time(), 5.0);
+        assert_eq!(st.factorisations, 0);
+        let e = Oscillator {
+            zeta: 0.05,
+            omega: 2.0 * std::f64::consts::PI,
+            jac: Jac::Exact,
+        }
+        .exact(5.0);
+        let err = (x[0] - e[0])
+            .abs()
+            .max((x[1] - e[1]).abs() / (2.0 * std::f64::consts::PI));
+        eprintln!(
+            "bs32 rtol {rtol:e}: global error {err:.3e} ({:.2} rtol) in {} steps, {} rejected",
+            err / rtol,
+            st.steps,
+            st.rejected
+        );
+        assert!(
+            err <= 5.0 * 4.0 * rtol,
+            "rtol {rtol:e}: global error {err:e}"
+        );
+        errs.push(err / rtol);
+    }
+    let (lo, hi) = errs
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(l, h), &e| (l.min(e), h.max(e)));
+    assert!(hi < 1.5 * lo, "err / rtol {errs:?}");
+}
+
+/// The explicit methods' outputs inside a step come from the cubic Hermite interpolant of the step's ends: on the
+/// oscillator with outputs every 0.01 s off the step grid, the largest error over all outputs falls with the
+/// step at least as h^3 (the interpolant's order), and stays within a small factor of the error at the end.
+#[test]
+fn the_explicit_outputs_are_interpolated_to_third_order() {
+    let osc = || Oscillator {
+        zeta: 0.2,
+        omega: 2.0 * std::f64::consts::PI,
+        jac: Jac::Exact,
+    };
+    let err_at = |h: f64| {
+        let mut p = osc();
+        let mut x = vec![1.0, 0.0];
+        let mut worst = 0.0f64;
+        let opts = Options {
+            method: Method::Rk4,
+            fixed_step: Some(h),
+            ..Options::default()
+        };
+        Ros2::new(opts)
+            .integrate(&mut p, &mut x, 0.0, 1.0, 0.01, |t, x, _| {
+                let e = osc().exact(t);
+                worst = worst.max((x[0] - e[0]).abs());
+            })
+            .unwrap();
+        worst
+    };
+    let (e1, e2) = (err_at(1.0 / 37.0), err_at(1.0 / 74.0));
+    eprintln!("outputs: largest error {e1:.3e} at h = 1/37, {e2:.3e} at h = 1/74");
+    assert!(e1 / e2 >= 2f64.powf(3.0) * 0.9, "{e1:e} -> {e2:e}");
+    assert!(e1 < 1e-4, "{e1:e}");
+}
+
 /// The adaptive mode: the global error at the end of the logistic growth is within a small factor of rtol, and
 /// falls with it; for both methods.
 #[test]

@@ -171,6 +171,47 @@ fn default_tolerance_agrees_with_a_100_times_tighter_one() {
     }
 }
 
+/// The explicit methods agree with the same 100 times tighter ROS2 run within the default tolerance's bounds
+/// above: RK4 at its default fixed step (integrate::RK4_STEP) and the Bogacki-Shampine pair at the default
+/// tolerance (a validation against a converged solution, with the same stated bounds).
+#[test]
+fn the_explicit_methods_agree_with_a_tight_run() {
+    use threepiece::integrate::Method;
+    let text = "case = \"tol\"\nspeed_m_s = 20.0\ndistance_m = 12.0\noutput_interval_m = 0.1\n[irregularity]\ntype = \"sinusoidal\"\ncomponent = \"crosslevel\"\namplitude_mm = 10.0\nwavelength_m = 15.0\nstart_m = 10.0\ncycles = 2\n";
+    let sc = scenario(text);
+    let o = Options::default();
+    let (b, _) = run(&sc, 12.0, &o.tighter(100.0));
+    for method in [Method::Rk4, Method::Bs32] {
+        let (a, sa) = run(&sc, 12.0, &Options { method, ..o });
+        assert_eq!(
+            sa.factorisations, 0,
+            "{method:?}: an explicit method solves nothing"
+        );
+        if method == Method::Rk4 {
+            assert_eq!(
+                sa.jacobian_evaluations, 1,
+                "one Jacobian, at the start, for the step's stability limit"
+            );
+            assert_eq!(sa.rejected_steps, 0, "fixed steps");
+            assert_eq!(sa.steps, 1200, "0.6 s in steps of 0.5 ms");
+        } else {
+            assert_eq!(sa.jacobian_evaluations, 0);
+        }
+        for (col, frac, floor) in [
+            ("wheelset_1_y_m", 0.02, 1e-6),
+            ("adapter_1R_flat_N", 0.15, 100.0),
+            ("wheel_1R_Q_N", 0.15, 100.0),
+        ] {
+            let (diff, range) = (largest_difference(&a, &b, col), range_of(&b, col));
+            eprintln!("{method:?} {col}: largest difference {diff:e} over a range of {range:e}");
+            assert!(
+                diff <= frac * range + floor,
+                "{method:?} {col}: largest difference {diff:e} over a range of {range:e}"
+            );
+        }
+    }
+}
+
 #[test]
 fn every_built_in_case_runs_and_writes_its_outputs() {
     let root = std::env::temp_dir().join(format!("threepiece-cases-{}", std::process::id()));

@@ -30,6 +30,8 @@ pub struct NonlinearReport {
     /// or `critical-speed --rtol`, `--lock-modes`)
     pub rtol: f64,
     pub lock_modes: bool,
+    /// the runs' integrator (`[integrator] method`, or `critical-speed --integrator`)
+    pub integrator: &'static str,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reduction_percent: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -44,10 +46,11 @@ impl NonlinearReport {
 }
 
 /// The integrator options of a nonlinear study: the defaults at the scenario's relative tolerance, with its
-/// discontinuity locking.
+/// discontinuity locking and its integrator (`[integrator] method`).
 pub fn options(sc: &Scenario) -> Options {
     Options {
         lock_modes: sc.lock_modes,
+        method: sc.method,
         ..Options::default().with_rtol(sc.rtol)
     }
 }
@@ -166,6 +169,7 @@ pub fn critical_speed(
         stability: st,
         rtol: sc.rtol,
         lock_modes: sc.lock_modes,
+        integrator: sc.method.name(),
         reduction_percent,
         variants: (pairs.len() > 1).then_some(pairs),
     })

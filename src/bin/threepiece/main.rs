@@ -53,7 +53,8 @@ fn run(cli: Cli) -> Result<()> {
                     jac_age: None,
                     energy_norm: false,
                     lock: Default::default(),
-                    integrator: threepiece::integrate::Method::Ros2,
+                    integrator: None,
+                    step_ms: None,
                 };
                 if let Err(e) = run_case(&args) {
                     eprintln!("threepiece: error: {e:#}");
@@ -237,6 +238,15 @@ fn check_speed_range(v_min: f64, v_max: f64, step: Option<f64>, tol: Option<f64>
 fn critical_speed(a: &CriticalArgs) -> Result<()> {
     let mut sc = Scenario::load(&a.case)?;
     sc.lock_modes = a.lock.apply(sc.lock_modes);
+    if let Some(m) = a.integrator {
+        anyhow::ensure!(
+            a.method == Method::Nonlinear,
+            "--integrator {}: the integrator applies to --method nonlinear (the linear method integrates nothing)",
+            m.name()
+        );
+        sc.method = m;
+    }
+    no_lock_with_explicit(sc.method, sc.lock_modes)?;
     if let Some(rtol) = a.rtol {
         anyhow::ensure!(
             a.method == Method::Nonlinear,
@@ -317,6 +327,7 @@ fn parameter_study(a: &StudyArgs) -> Result<()> {
     let pairs = parse_pairs(&a.pairs)?;
     let mut base = Scenario::load(&a.case)?;
     base.lock_modes = a.lock.apply(base.lock_modes);
+    no_lock_with_explicit(base.method, base.lock_modes)?;
     let vehicles: Vec<String> = a
         .vehicles
         .split(',')
@@ -342,6 +353,54 @@ fn checked_rtol(rtol: f64) -> Result<f64> {
     Ok(rtol)
 }
 
+/// Refuses the friction branches' locking with an explicit integrator, which evaluates each stage's own.
+fn no_lock_with_explicit(method: threepiece::integrate::Method, lock: bool) -> Result<()> {
+    anyhow::ensure!(
+        !(lock && method.is_explicit()),
+        "integrator {}: an explicit method evaluates each stage's own friction branches, so locking them \
+         (--lock-modes, or the scenario's `[integrator] lock_modes = true`) does not apply; pass --no-lock-modes",
+        method.name()
+    );
+    Ok(())
+}
+
+/// The explicit integrators' settings (`--integrator rk4|bs32`, `--step-ms`), and the refusal of the settings that
+/// do not apply to the chosen integrator.
+fn explicit_options(a: &RunArgs, opts: &mut threepiece::integrate::Options) -> Result<()> {
+    let method = opts.method;
+    let name = method.name();
+    if !method.is_explicit() {
+        anyhow::ensure!(
+            a.step_ms.is_none(),
+            "--step-ms: a fixed step is for the explicit integrators (`--integrator rk4` or `bs32`); {name} sets \
+             its steps by the tolerance (--rtol)"
+        );
+        return Ok(());
+    }
+    no_lock_with_explicit(method, opts.lock_modes)?;
+    anyhow::ensure!(
+        a.jac_age.is_none(),
+        "--jac-age: the explicit integrator {name} evaluates no Jacobian"
+    );
+    if let Some(ms) = a.step_ms {
+        anyhow::ensure!(
+            ms.is_finite() && ms > 0.0 && ms <= 10.0,
+            "--step-ms {ms}: expected a step in (0, 10] ms"
+        );
+        opts.fixed_step = Some(1e-3 * ms);
+    }
+    let fixed = opts.fixed_step.is_some() || method == threepiece::integrate::Method::Rk4;
+    anyhow::ensure!(
+        !(fixed && a.rtol.is_some()),
+        "--rtol: {name} with fixed steps has no tolerance; set the step with --step-ms"
+    );
+    anyhow::ensure!(
+        !(fixed && a.energy_norm),
+        "--energy-norm: {name} with fixed steps has no error norm"
+    );
+    Ok(())
+}
+
 fn run_case(a: &RunArgs) -> Result<()> {
     let sc = Scenario::load(&a.case)?;
     // the distance is checked by the study (`study::run::run`), before anything is built
@@ -353,8 +412,9 @@ fn run_case(a: &RunArgs) -> Result<()> {
         opts.jac_age_max = a;
     }
     opts.energy_norm = a.energy_norm;
-    opts.method = a.integrator;
+    opts.method = a.integrator.unwrap_or(sc.method);
     opts.lock_modes = a.lock.apply(sc.lock_modes);
+    explicit_options(a, &mut opts)?;
     let settings = study::run::RunSettings {
         distance_m: distance,
         options: opts,
