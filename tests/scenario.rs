@@ -51,7 +51,9 @@ fn digest(text: &str) -> String {
 /// same scenario, field for field, bit for bit. Rewritten once since, for 4.2 alone: issue 13 sums the FRA
 /// harmonics in another order (a round-off change of the sampled irregularity; `phasor_sampling_equals_the_cosine_sums`
 /// checks the values against the cosine sums). Rewritten again for every case in the eighth session: the scenario
-/// gained `lock_modes` (`[integrator] lock_modes`, false when not given); every other field is unchanged.
+/// gained `lock_modes` (`[integrator] lock_modes`, false when not given); every other field is unchanged. And in the
+/// twelfth: it gained `method` (`[integrator] method`, ROS2 when not given), checked the same way (the files equal
+/// the old ones with `, method: Ros2` taken out, apart from the digest).
 #[test]
 fn shipped_scenarios_parse_as_before() {
     let write = std::env::var_os("SCENARIO_DEBUG_WRITE").is_some();
