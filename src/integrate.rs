@@ -404,6 +404,15 @@ pub enum IntegrationError {
     },
     #[error(transparent)]
     System(#[from] SystemError),
+    /// a failure of an explicit integrator at a fixed step, which is also what a step beyond its stability limit
+    /// gives (a divergence, or a wheelset thrown off the contact table)
+    #[error("the explicit {method} at a fixed step of {h_ms:.3} ms failed (a step beyond the method's stability limit fails this way too: try a smaller --step-ms, or an error-controlled integrator, bs32 or ros2)")]
+    ExplicitStep {
+        method: &'static str,
+        h_ms: f64,
+        #[source]
+        source: Box<IntegrationError>,
+    },
 }
 
 /// Where the wagon's Jacobian can be nonzero, from the generated sparsity and the Jacobian's assembly
@@ -1956,7 +1965,34 @@ impl Ros2 {
         t0: f64,
         t1: f64,
         dt_out: f64,
+        observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
+    ) -> Result<(), IntegrationError> {
+        let mut h_fixed = None;
+        let r = self.explicit_steps(tab, p, x, t0, t1, dt_out, observe, &mut h_fixed);
+        match (r, h_fixed) {
+            (Err(e), Some(h)) if !matches!(e, IntegrationError::Interrupted { .. }) => {
+                Err(IntegrationError::ExplicitStep {
+                    method: self.opts.method.name(),
+                    h_ms: 1e3 * h,
+                    source: Box::new(e),
+                })
+            }
+            (r, _) => r,
+        }
+    }
+
+    /// [`Ros2::run_explicit`]'s steps; `h_fixed` receives the fixed step, when there is one.
+    #[allow(clippy::too_many_arguments)]
+    fn explicit_steps<P: Problem>(
+        &mut self,
+        tab: &Tableau,
+        p: &mut P,
+        x: &mut [f64],
+        t0: f64,
+        t1: f64,
+        dt_out: f64,
         mut observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
+        h_fixed: &mut Option<f64>,
     ) -> Result<(), IntegrationError> {
         let opts = self.opts;
         let (st, t_state) = (&mut self.stats, &mut self.t);
@@ -1996,6 +2032,7 @@ impl Ros2 {
             let steps = ((t1 - t0) / hf - 1e-9).ceil().max(1.0);
             ((t1 - t0) / steps, steps as usize)
         });
+        *h_fixed = fixed.map(|(h, _)| h);
         let mut k = vec![vec![0.0; n]; stages];
         // F at the step's end (the next step's first stage)
         let mut f_end = vec![0.0; n];

@@ -434,7 +434,7 @@ pub fn run_variant_at(
     match res {
         Ok(_) => Ok((hist, summary)),
         Err(e) => {
-            summary.error = Some(e.to_string());
+            summary.error = Some(crate::error_chain(&e));
             Err((hist, summary, e.into()))
         }
     }

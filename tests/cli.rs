@@ -560,6 +560,36 @@ fn the_explicit_integrators_and_their_refusals() {
             "{args:?}: {err}"
         );
     }
+    // a fixed step beyond RK4's stability limit: the run stops with the time, the cause and the hint, and keeps its
+    // outputs so far
+    let out = d.join("unstable");
+    let o = bin()
+        .args([
+            "run",
+            "4.2",
+            "--distance-m",
+            "40",
+            "--integrator",
+            "rk4",
+            "--step-ms",
+            "2",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("stability limit") && err.contains("--step-ms") && err.contains("t = "),
+        "{err}"
+    );
+    let s = summary(&out);
+    assert!(
+        s["error"].as_str().unwrap().contains("stability limit"),
+        "{s}"
+    );
+    assert!(out.join("history.csv").exists());
     // critical-speed records the integrator it ran
     let out = d.join("cs");
     succeeded(
