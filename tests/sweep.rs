@@ -639,3 +639,49 @@ fn merge_ignores_records_outside_a_folders_shard() {
         Err(SweepError::Record { .. })
     ));
 }
+
+/// The integrator is a scenario key like any other (`integrator.method`): each case runs with its own (the explicit
+/// one factorises nothing), and the two are different inputs for resumption.
+#[test]
+fn the_integrator_is_a_grid_key() {
+    let d = tmp("integrator");
+    write(
+        &d,
+        "base.toml",
+        "case = \"b\"\nspeed_m_s = 20.0\ndistance_m = 4.0\n[friction]\nadapter = [[0.4, 0.3]]\n",
+    );
+    let file = write(
+        &d,
+        "s.toml",
+        "base = \"base.toml\"\nanalysis = \"run\"\n[grid]\n\"integrator.method\" = [\"ros2\", \"bs32\"]\n",
+    );
+    let sweep = Sweep::load(&file).unwrap();
+    assert_eq!(sweep.cases.len(), 2);
+    assert_ne!(
+        sweep.inputs_hash(&sweep.cases[0]),
+        sweep.inputs_hash(&sweep.cases[1]),
+        "ros2 and bs32 are different inputs"
+    );
+    let out = d.join("out");
+    let o = run(&sweep, &out, Shard::ALL, 2);
+    assert_eq!((o.total, o.ran, o.failed), (2, 2, 0));
+    let key = sweep
+        .keys
+        .iter()
+        .position(|k| k == "integrator.method")
+        .unwrap();
+    for c in &sweep.cases {
+        let r = exec::read_record(&out, c, &sweep.fingerprint)
+            .unwrap()
+            .unwrap();
+        assert_eq!(r.status, Status::Ok);
+        let fact = r.figures["factorisations"].as_f64().unwrap();
+        match &c.values[key] {
+            Cell::Text(t) if t == "bs32" => assert_eq!(fact, 0.0, "{r:?}"),
+            Cell::Text(t) if t == "ros2" => assert!(fact > 0.0, "{r:?}"),
+            other => panic!("{other:?}"),
+        }
+    }
+    let again = run(&sweep, &out, Shard::ALL, 2);
+    assert_eq!((again.reused, again.ran), (2, 0));
+}

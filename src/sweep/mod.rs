@@ -908,6 +908,12 @@ fn inputs_hash(sc: &Scenario) -> String {
     } else {
         text
     };
+    // likewise the integrator, when it is not the default ROS2
+    let text = if sc.method != crate::integrate::Method::Ros2 {
+        format!("{text}|method={}", sc.method.name())
+    } else {
+        text
+    };
     format!("{:016x}", fnv64(text.as_bytes()))
 }
 
