@@ -46,11 +46,12 @@ pub struct Options {
     pub h_max: f64,
     pub jac_age_max: usize,
     pub max_steps: usize,
-    /// Fixed steps of (about) this size, without error control (for convergence tests): the step is
+    /// Fixed steps of (about) this size, without error control (for convergence tests, and [`Method::Rk4`]'s
+    /// step): the step is
     /// `(t1 - t0) / ceil((t1 - t0) / fixed_step)`, every step is accepted, and the integration ends at t1 exactly.
     /// `None`: the adaptive steps from `h_init` within `[h_min, h_max]`.
     pub fixed_step: Option<f64>,
-    /// the Rosenbrock W-method ([`Method`])
+    /// the integrator ([`Method`]): a Rosenbrock W-method or an explicit Runge-Kutta method
     pub method: Method,
     /// Discontinuity locking of the friction laws' branches (Park & Barton 1996, ACM TOMACS 6(2), without their
     /// location of the crossings): the later stages of a step evaluate eq. 9's elements on the branch (slip, or
@@ -78,8 +79,9 @@ pub enum LockMode {
     Replay,
 }
 
-/// Which Rosenbrock W-method takes the steps. Both keep their order for any matrix in W (W-methods), so the
-/// Jacobian and its factors are reused across steps in the same way.
+/// Which method takes the steps: one of two Rosenbrock W-methods, which keep their order for any matrix in W (so
+/// the Jacobian and its factors are reused across steps in the same way), or one of two explicit Runge-Kutta
+/// methods (no Jacobian between steps, no linear solve).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Method {
     /// ROS2 (Verwer et al. 1999): 2 stages, order 2, embedded order 1, L-stable
@@ -93,7 +95,9 @@ pub enum Method {
     /// ([`Options::fixed_step`]; by default [`RK4_STABILITY_FRACTION`] of the stability limit that the Jacobian's
     /// eigenvalues at the start give, at most [`RK4_STEP`]), no linear solve. Stable while every
     /// eigenvalue `lambda` of the Jacobian has `h lambda` inside its stability region (to -2.785 on the real axis,
-    /// +-2.828 on the imaginary); a step beyond it diverges ([`IntegrationError::NotFinite`]).
+    /// +-2.828 on the imaginary); beyond it a run may diverge ([`IntegrationError::ExplicitStep`]) or, where the
+    /// model's nonlinearity bounds the growth (the creep's saturation), stay bounded and be wrong. Not for the
+    /// critical-speed searches (`study::nonlinear::check_searchable`).
     Rk4,
     /// Bogacki & Shampine's explicit 3(2) pair (1989, Appl. Math. Lett. 2(4); MATLAB's ode23): 4 stages, the last
     /// the next step's first (3 right-hand sides a step), order 3, error control by the embedded order 2; stable to
@@ -101,15 +105,17 @@ pub enum Method {
     Bs32,
 }
 
-/// [`Method::Rk4`]'s largest default step (s), for accuracy: on case 4.2's first 200 m, 0.5 ms is as close to a
-/// converged run as ROS2 at its default tolerance (0.055 mm, 0.93 kN, 2.2 kN against 0.057 mm, 1.1 kN, 8.3 kN;
-/// 0.8 ms 0.17 mm, 2.8 kN, 3.7 kN: `cargo bench --bench integrators`, docs/performance.md).
+/// [`Method::Rk4`]'s largest default step (s), for accuracy: on case 4.2's first 200 m, against ROS34PW2 at rtol
+/// 1e-5, 0.5 ms differs by 0.097 mm, 2.4 kN and 1.7 kN (lateral, adapter 1R, wheel 1R load) where ROS2 at its
+/// default tolerance differs by 0.057 mm, 1.1 kN and 8.3 kN; 0.8 ms by 0.31 mm, 6.3 kN and 6.9 kN (`cargo bench
+/// --bench integrators`, docs/performance.md).
 pub const RK4_STEP: f64 = 0.5e-3;
 
 /// The fraction of the stability limit at the start that [`Method::Rk4`]'s default step takes: along case 4.2's
 /// first 200 m the Jacobian's stiffest eigenvalues (real, the wheelsets' creep damping in pitch, longitudinal and
 /// yaw: -3,200 to -5,000 1/s, measured every second once, docs/performance.md) put RK4's limit at 0.84 to 1.3
-/// times its value at the start (0.670 ms); 0.75 stays below the lowest.
+/// times its value at the start (0.667 ms); 0.75 stays below the lowest. Measured at a constant speed only: the
+/// searches, whose ramps slow down (the creep's damping grows as 1/V), do not take RK4.
 pub const RK4_STABILITY_FRACTION: f64 = 0.75;
 
 /// RK4's stability polynomial `R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24` (the amplification of y' = lambda y over a
@@ -119,17 +125,26 @@ pub fn rk4_amplification(z: nalgebra::Complex<f64>) -> nalgebra::Complex<f64> {
 }
 
 /// The largest step h for which `h lambda` stays in RK4's stability region along the ray from 0 (|R| <= 1 from
-/// small steps up), for an eigenvalue with a negative real part; infinite for the others (a growing or neutral
-/// mode of the model is not the method's to damp).
+/// small steps up; along every ray into the left half-plane the boundary is crossed once). An eigenvalue with a
+/// real part of zero or more (a neutral or growing mode of the model, which is not the method's to damp) still
+/// limits the step to RK4's reach on the imaginary axis, `2 sqrt 2 / |Im lambda|`, beyond which the method would
+/// amplify it; a real one does not limit it.
 pub fn rk4_stability_limit(lambda: nalgebra::Complex<f64>) -> f64 {
     let r = lambda.norm();
-    if !(lambda.re < 0.0 && r > 0.0) {
+    if !(r > 0.0 && r.is_finite()) {
         return f64::INFINITY;
     }
-    // |z| up to 3 (the region lies within |z| < 2.9); the first step out, refined by bisection
+    if lambda.re >= 0.0 {
+        return if lambda.im != 0.0 {
+            8f64.sqrt() / lambda.im.abs()
+        } else {
+            f64::INFINITY
+        };
+    }
+    // |z| up to 3.2 (the region reaches |z| = 2.96 at about 98 degrees); the first step out, refined by bisection
     let stable = |s: f64| rk4_amplification(lambda * (s / r)).norm() <= 1.0;
     let mut s = 1e-3;
-    while s < 3.0 && stable(s * 1.01) {
+    while s < 3.2 && stable(s * 1.01) {
         s *= 1.01;
     }
     let (mut lo, mut hi) = (s, s * 1.01);
@@ -142,6 +157,30 @@ pub fn rk4_stability_limit(lambda: nalgebra::Complex<f64>) -> f64 {
         }
     }
     lo / r
+}
+
+/// RK4's stability limit for `p` at `(t, x)`: the smallest [`rk4_stability_limit`] over the eigenvalues of its
+/// Jacobian there (balanced, as [`crate::stability::eigen::balance`] says the wagon's needs, and with the QR
+/// iteration capped).
+fn rk4_limit_at<P: Problem>(p: &mut P, t: f64, x: &[f64]) -> Result<f64, IntegrationError> {
+    let n = x.len();
+    let mut jac = DMatrix::<f64>::zeros(n, n);
+    p.jacobian(t, x, &mut jac)?;
+    crate::stability::eigen::balance(&mut jac);
+    let schur = nalgebra::linalg::Schur::try_new(jac, f64::EPSILON, 1000 * n)
+        .ok_or(IntegrationError::Spectrum { t })?;
+    let limit = schur
+        .complex_eigenvalues()
+        .iter()
+        .map(|&l| {
+            if l.re.is_finite() && l.im.is_finite() {
+                Ok(rk4_stability_limit(l))
+            } else {
+                Err(IntegrationError::Spectrum { t })
+            }
+        })
+        .try_fold(f64::INFINITY, |m, l| l.map(|l| m.min(l)))?;
+    Ok(limit)
 }
 
 /// An explicit Runge-Kutta method's Butcher tableau: `k_i = F(t + c_i h, y + h sum_j a_ij k_j)`,
@@ -377,6 +416,8 @@ pub struct Stats {
     pub jac_evals: usize,
     pub factorisations: usize,
     pub wall_time_s: f64,
+    /// the fixed step (s), where the integration took one ([`Options::fixed_step`], or RK4's from the spectrum)
+    pub fixed_step: Option<f64>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -388,7 +429,7 @@ pub enum IntegrationError {
         worst: &'static str,
         value: f64,
     },
-    #[error("integration failed at t = {t:.6} s: state component `{component}` is {value} (not finite). Hint: the model diverged, typically a derailment or an unstable parameter set; with an explicit integrator (rk4, bs32 with fixed steps) also a step beyond its stability limit: take a smaller --step-ms")]
+    #[error("integration failed at t = {t:.6} s: state component `{component}` is {value} (not finite). Hint: the model diverged, typically a derailment or an unstable parameter set")]
     NotFinite {
         t: f64,
         component: &'static str,
@@ -404,8 +445,11 @@ pub enum IntegrationError {
     },
     #[error(transparent)]
     System(#[from] SystemError),
-    /// a failure of an explicit integrator at a fixed step, which is also what a step beyond its stability limit
-    /// gives (a divergence, or a wheelset thrown off the contact table)
+    /// the QR iteration for the Jacobian's eigenvalues (RK4's stability limit) did not converge
+    #[error("the eigenvalues of the Jacobian at t = {t:.6} s (for RK4's stability limit) did not converge: give the step with --step-ms, or take an error-controlled integrator (bs32, ros2)")]
+    Spectrum { t: f64 },
+    /// a failure of an explicit integrator at a fixed step (a state not finite, or the model's own error such as a
+    /// wheelset thrown off the contact table), which a step beyond the method's stability limit can also give
     #[error("the explicit {method} at a fixed step of {h_ms:.3} ms failed (a step beyond the method's stability limit fails this way too: try a smaller --step-ms, or an error-controlled integrator, bs32 or ros2)")]
     ExplicitStep {
         method: &'static str,
@@ -1602,8 +1646,9 @@ impl Ros2 {
         self.t
     }
 
-    /// Integrates from t0 to t1, calling `observe(t, x, p)` at t0 and every `dt_out` (states interpolated linearly
-    /// inside a step, after [`Problem::rhs_for_output`] for that state). Returns the statistics (also in
+    /// Integrates from t0 to t1, calling `observe(t, x, p)` at t0 and every `dt_out` (states inside a step
+    /// interpolated linearly by the W-methods and by the cubic Hermite interpolant by the explicit methods, after
+    /// [`Problem::rhs_for_output`] for that state). Returns the statistics (also in
     /// [`Ros2::stats`], which holds those until the failure when it fails; everything observed until then has been
     /// handed out). The adaptive mode may end a little beyond t1 (see [`Ros2::time`]). The output times are
     /// t0 + dt_out + dt_out + ... (summed) up to t1; the last of them within 1e-12 s of t1 may be left out, so the
@@ -1671,6 +1716,7 @@ impl Ros2 {
             let steps = ((t1 - t0) / hf - 1e-9).ceil().max(1.0);
             ((t1 - t0) / steps, steps as usize)
         });
+        st.fixed_step = fixed.map(|(h, _)| h);
         let mut jac = DMatrix::<f64>::zeros(n, n);
         let mut lu: Option<P::Lu> = None;
         let mut pattern = p.jacobian_pattern();
@@ -1970,7 +2016,12 @@ impl Ros2 {
         let mut h_fixed = None;
         let r = self.explicit_steps(tab, p, x, t0, t1, dt_out, observe, &mut h_fixed);
         match (r, h_fixed) {
-            (Err(e), Some(h)) if !matches!(e, IntegrationError::Interrupted { .. }) => {
+            (Err(e), Some(h))
+                if matches!(
+                    e,
+                    IntegrationError::NotFinite { .. } | IntegrationError::System(_)
+                ) =>
+            {
                 Err(IntegrationError::ExplicitStep {
                     method: self.opts.method.name(),
                     h_ms: 1e3 * h,
@@ -2004,19 +2055,27 @@ impl Ros2 {
             x.len()
         );
         let stages = tab.b.len();
-        // without a step given, RK4's from the spectrum of the Jacobian at the start
+        // without a step given, RK4's from the spectrum of the Jacobian at the start; a step given is checked
+        // against it
         let fixed_h = match (opts.fixed_step, tab.e) {
-            (Some(h), _) => Some(h),
+            (Some(h), None) => {
+                let limit = rk4_limit_at(p, t0, x)?;
+                st.jac_evals += 1;
+                if h > limit {
+                    log::warn!(
+                        "rk4: the step {:.3} ms is beyond RK4's stability limit at the start, {:.3} ms (the \
+                         Jacobian's eigenvalues): the run may diverge, or stay bounded and be wrong",
+                        1e3 * h,
+                        1e3 * limit
+                    );
+                }
+                Some(h)
+            }
+            (Some(h), Some(_)) => Some(h),
             (None, Some(_)) => None,
             (None, None) => {
-                let mut jac = DMatrix::<f64>::zeros(n, n);
-                p.jacobian(t0, x, &mut jac)?;
+                let limit = rk4_limit_at(p, t0, x)?;
                 st.jac_evals += 1;
-                let limit = jac
-                    .complex_eigenvalues()
-                    .iter()
-                    .map(|&l| rk4_stability_limit(l))
-                    .fold(f64::INFINITY, f64::min);
                 let h = RK4_STEP.min(RK4_STABILITY_FRACTION * limit);
                 log::info!(
                     "rk4: step {:.3} ms (the stability limit at the start {:.3} ms, times {RK4_STABILITY_FRACTION}; \
@@ -2033,6 +2092,7 @@ impl Ros2 {
             ((t1 - t0) / steps, steps as usize)
         });
         *h_fixed = fixed.map(|(h, _)| h);
+        st.fixed_step = *h_fixed;
         let mut k = vec![vec![0.0; n]; stages];
         // F at the step's end (the next step's first stage)
         let mut f_end = vec![0.0; n];
@@ -2181,8 +2241,10 @@ impl Ros2 {
             } else {
                 st.rejected += 1;
                 rejected_before = true;
+                // at the stability limit the error is just above 1: shrink by what it asks (at most 0.9), not by
+                // half as the W-methods do, so that the PI controller's smoothing is not undone
                 let fac = if err.is_finite() && r.is_ok() {
-                    (0.9 * err.powf(expo)).clamp(0.1, 0.5)
+                    (0.9 * err.powf(expo)).clamp(0.1, 0.9)
                 } else {
                     0.25
                 };

@@ -91,6 +91,9 @@ pub struct RunSummary {
     pub error: Option<String>,
     pub max_carbody_lat_acc_m_s2: f64,
     pub mean_wheelset_1_y_m: f64,
+    /// the integrator (`integrate::Method`'s name) and, where it took one, its fixed step (ms)
+    pub integrator: &'static str,
+    pub fixed_step_ms: Option<f64>,
 }
 
 /// The time histories of one run: a header and rows.
@@ -276,6 +279,8 @@ pub fn run_variant_at(
         error: None,
         max_carbody_lat_acc_m_s2: 0.0,
         mean_wheelset_1_y_m: 0.0,
+        integrator: opts.method.name(),
+        fixed_step_ms: None,
     };
     let mut hist = History::default();
     let (mut sys, mut x) = match System::new(cfg) {
@@ -471,6 +476,7 @@ fn fill_summary(
     summary.rejected_steps = st.rejected;
     summary.rhs_evaluations = st.rhs_evals;
     summary.jacobian_evaluations = st.jac_evals;
+    summary.fixed_step_ms = st.fixed_step.map(|h| 1e3 * h);
     summary.factorisations = st.factorisations;
     let n = hist.rows.len().max(1) as f64;
     for name in names {

@@ -483,6 +483,8 @@ fn the_explicit_integrators_and_their_refusals() {
     );
     assert_eq!(s["rejected_steps"].as_u64(), Some(0));
     assert_eq!(s["factorisations"].as_u64(), Some(0));
+    assert_eq!(s["integrator"].as_str(), Some("rk4"));
+    assert_eq!(s["fixed_step_ms"].as_f64(), Some(0.25));
     // bs32 chosen by the scenario: error-controlled, no factorisation
     let sc = d.join("bs32.toml");
     let text =
@@ -545,6 +547,17 @@ fn the_explicit_integrators_and_their_refusals() {
         (
             vec!["critical-speed", "4.4", "--integrator", "bs32"],
             "--method nonlinear",
+        ),
+        (
+            vec![
+                "critical-speed",
+                "4.4",
+                "--method",
+                "nonlinear",
+                "--integrator",
+                "rk4",
+            ],
+            "integrator.method",
         ),
     ] {
         let o = bin()

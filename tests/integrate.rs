@@ -197,6 +197,11 @@ fn fixed<P: Problem>(
         .unwrap();
     let n = (t1 / h).round() as usize;
     assert_eq!(st.steps, n, "fixed steps");
+    if method.is_explicit() {
+        // no linear algebra; RK4 evaluates one Jacobian, at the start, to check the step against its stability limit
+        assert_eq!(st.factorisations, 0);
+        assert_eq!(st.jac_evals, usize::from(method == Method::Rk4));
+    }
     assert_eq!(st.rejected, 0);
     assert_eq!(ros2.time(), t1);
     x
@@ -406,7 +411,7 @@ fn ros34pw2_is_third_order_with_any_jacobian() {
 }
 
 /// The explicit methods with fixed steps: RK4 of order 4 and Bogacki-Shampine's 3(2) pair of order 3, on the
-/// damped oscillator and the logistic equation (closed forms); neither asks for a Jacobian.
+/// damped oscillator and the logistic equation (closed forms); neither factorises anything (`fixed` checks it).
 #[test]
 fn the_explicit_methods_have_their_order() {
     for (method, order) in [(Method::Rk4, 4.0), (Method::Bs32, 3.0)] {
@@ -484,8 +489,9 @@ fn rk4_amplifies_by_its_stability_polynomial() {
 
 /// The explicit Bogacki-Shampine pair with error control: on the lightly damped oscillator over 5 periods (some
 /// hundreds of steps) the global error is proportional to rtol (tolerance proportionality: err / rtol the same
-/// within 1.5 times over three decades) and below 4 rtol per period of the amplitude (the local error is
-/// controlled per step, so the global error grows with the periods run; measured 8.6-9.6 rtol over the 5).
+/// within 1.5 times over three decades), which is what a per-step control of the local error promises; the
+/// absolute bound, 20 rtol, only guards against a control that is off by an order of magnitude (the local errors
+/// of a few hundred steps add up to some rtol per period).
 #[test]
 fn bs32_adaptive_error_follows_its_tolerance() {
     let mut errs = Vec::new();
@@ -499,6 +505,7 @@ fn bs32_adaptive_error_follows_its_tolerance() {
         let opts = Options {
             rtol,
             atol_pos: rtol,
+            atol_vel: rtol,
             h_init: 1e-3,
             h_max: 1.0,
             method: Method::Bs32,
@@ -540,7 +547,9 @@ fn bs32_adaptive_error_follows_its_tolerance() {
 
 /// The explicit methods' outputs inside a step come from the cubic Hermite interpolant of the step's ends: on the
 /// oscillator with outputs every 0.01 s off the step grid, the largest error over all outputs falls with the
-/// step at least as h^3 (the interpolant's order), and stays within a small factor of the error at the end.
+/// step at least as h^3 (the interpolant's local error is O(h^4), RK4's global error O(h^4)); a linear
+/// interpolation would fall as h^2. At h = 1/37 s the bound 1e-4 is that of the Hermite remainder,
+/// h^4 max|x''''| / 384 = 5.3e-7 (|x''''| <= omega^4 = 1559), with a wide margin for RK4's own error.
 #[test]
 fn the_explicit_outputs_are_interpolated_to_third_order() {
     let osc = || Oscillator {

@@ -193,7 +193,15 @@ fn the_explicit_methods_agree_with_a_tight_run() {
                 "one Jacobian, at the start, for the step's stability limit"
             );
             assert_eq!(sa.rejected_steps, 0, "fixed steps");
-            assert_eq!(sa.steps, 1200, "0.6 s in steps of 0.5 ms");
+            // the step is at most 0.5 ms, below the stability limit from the start's spectrum
+            let h = 1e-3 * sa.fixed_step_ms.expect("rk4 records its step");
+            assert!(h <= threepiece::integrate::RK4_STEP * (1.0 + 1e-12), "{h}");
+            assert_eq!(
+                sa.steps,
+                (0.6 / h - 1e-9).ceil() as usize,
+                "0.6 s in steps of {h}"
+            );
+            assert_eq!(sa.integrator, "rk4");
         } else {
             assert_eq!(sa.jacobian_evaluations, 0);
         }

@@ -684,4 +684,16 @@ fn the_integrator_is_a_grid_key() {
     }
     let again = run(&sweep, &out, Shard::ALL, 2);
     assert_eq!((again.reused, again.ran), (2, 0));
+    // the linear analysis integrates nothing: an integrator key there is refused, naming it
+    let linear = write(
+        &d,
+        "l.toml",
+        "base = \"base.toml\"\nanalysis = \"critical-speed\"\n[grid]\n\"integrator.method\" = [\"ros2\", \"bs32\"]\n",
+    );
+    match Sweep::load(&linear) {
+        Err(e @ SweepError::Key { .. }) => {
+            assert!(e.to_string().contains("integrator.method"), "{e}")
+        }
+        other => panic!("{other:?}"),
+    }
 }

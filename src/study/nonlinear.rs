@@ -55,6 +55,22 @@ pub fn options(sc: &Scenario) -> Options {
     }
 }
 
+/// Refuses an integrator without error control for a search: RK4's fixed step comes from the spectrum at a run's
+/// start, and a search's runs (hunting, flange contact, and a ramp's falling speed, where the creep's damping grows
+/// as 1/V) change it; the error-controlled ones follow the motion.
+pub fn check_searchable(sc: &Scenario) -> Result<(), StudyError> {
+    if sc.method == crate::integrate::Method::Rk4 {
+        return Err(StudyError::Argument {
+            name: "integrator.method",
+            value: format!("rk4 (case {})", sc.case),
+            expected: "an error-controlled integrator for a critical-speed search (bs32, ros2 or ros34pw2): rk4's \
+                       fixed step is set at a run's start and is not held to the motion's stiffness after it"
+                .into(),
+        });
+    }
+    Ok(())
+}
+
 /// Refuses a scenario whose two stability windows do not fit in its distance.
 pub fn check_windows(sc: &Scenario) -> Result<(), StudyError> {
     if 2.0 * sc.stability.window < sc.distance {
@@ -77,6 +93,7 @@ pub fn critical_speed(
     progress: impl Fn(usize, (f64, f64)) -> indicatif::ProgressBar,
 ) -> Result<NonlinearReport, StudyError> {
     check_windows(sc)?;
+    check_searchable(sc)?;
     if sc.adapter_pairs.is_empty() {
         return Err(StudyError::Argument {
             name: "friction.adapter",

@@ -44,6 +44,7 @@ pub fn run(
         });
     }
     use rayon::prelude::*;
+    super::nonlinear::check_searchable(base)?;
     let opts = super::nonlinear::options(base);
     let mut cases = Vec::new();
     for vehicle in vehicles {

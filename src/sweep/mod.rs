@@ -502,6 +502,15 @@ impl Sweep {
         let mut keys = Vec::new();
         let mut values = Vec::new();
         for (k, v) in &raw.grid {
+            if k.starts_with("integrator.") && raw.analysis == Analysis::CriticalSpeed {
+                return Err(SweepError::Key {
+                    file: file.to_path_buf(),
+                    key: k.clone(),
+                    expected: "is the integrator's, which the linear analysis (critical-speed) does not use: \
+                               expected analysis = \"run\" or \"critical-speed-nonlinear\""
+                        .into(),
+                });
+            }
             let list = match v {
                 toml::Value::Array(a) if !a.is_empty() => a.clone(),
                 toml::Value::Array(_) => {

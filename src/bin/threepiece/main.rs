@@ -380,7 +380,7 @@ fn explicit_options(a: &RunArgs, opts: &mut threepiece::integrate::Options) -> R
     no_lock_with_explicit(method, opts.lock_modes)?;
     anyhow::ensure!(
         a.jac_age.is_none(),
-        "--jac-age: the explicit integrator {name} evaluates no Jacobian"
+        "--jac-age: the explicit integrator {name} reuses no Jacobian between steps"
     );
     if let Some(ms) = a.step_ms {
         anyhow::ensure!(
@@ -398,6 +398,13 @@ fn explicit_options(a: &RunArgs, opts: &mut threepiece::integrate::Options) -> R
         !(fixed && a.energy_norm),
         "--energy-norm: {name} with fixed steps has no error norm"
     );
+    let default_rtol = threepiece::integrate::Options::default().rtol;
+    if fixed && opts.rtol != default_rtol {
+        log::warn!(
+            "the scenario's [integrator] rtol = {:e} is not used: {name} takes fixed steps",
+            opts.rtol
+        );
+    }
     Ok(())
 }
 
