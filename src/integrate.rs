@@ -2241,10 +2241,12 @@ impl Ros2 {
             } else {
                 st.rejected += 1;
                 rejected_before = true;
-                // at the stability limit the error is just above 1: shrink by what it asks (at most 0.9), not by
-                // half as the W-methods do, so that the PI controller's smoothing is not undone
+                // at least halved, as the W-methods do. Shrinking only by what the error asks (at most 0.9, which
+                // would leave the PI controller's smoothing alone at the stability limit) was measured: case 4.2's
+                // 1 km in the same time (34.0 against 34.1 times real time), and case 4.1's wheel-load peak further
+                // off (49 kN against 34 kN from ROS2 at rtol 1e-4; docs/performance.md)
                 let fac = if err.is_finite() && r.is_ok() {
-                    (0.9 * err.powf(expo)).clamp(0.1, 0.9)
+                    (0.9 * err.powf(expo)).clamp(0.1, 0.5)
                 } else {
                     0.25
                 };

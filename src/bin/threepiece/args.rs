@@ -213,10 +213,11 @@ pub struct RunArgs {
     #[command(flatten)]
     pub lock: LockArgs,
     /// the integrator: the Rosenbrock W-methods `ros2` (2 stages, order 2, error control; the default) or
-    /// `ros34pw2` (4 stages, order 3), or the explicit `bs32` (Bogacki-Shampine 3(2), error control; about twice
-    /// as fast as ros2 on case 4.2, as accurate or more: docs/performance.md) or `rk4` (classical Runge-Kutta,
-    /// order 4, fixed steps of --step-ms and no error control: it misses case 4.1's wheel-load peaks). Default:
-    /// the scenario's `[integrator] method`, ros2
+    /// `ros34pw2` (4 stages, order 3), or the explicit `bs32` (Bogacki-Shampine 3(2), error control; 2.5 times as
+    /// fast as ros2 on case 4.2, its differences from a converged run of the same order, slower on quiet track and
+    /// at low speed: docs/performance.md) or `rk4` (classical Runge-Kutta, order 4, fixed steps of --step-ms and
+    /// no error control: it misses case 4.1's wheel-load peaks). Default: the scenario's `[integrator] method`,
+    /// ros2
     #[arg(long)]
     pub integrator: Option<threepiece::integrate::Method>,
     /// the fixed step (ms) of an explicit integrator: rk4's (by default 0.75 of the stability limit that the
@@ -354,8 +355,8 @@ pub struct CriticalArgs {
     /// about 0.4 of the time; its onsets then move within their spread over tolerances (docs/performance.md)
     #[arg(long)]
     pub rtol: Option<f64>,
-    /// nonlinear: the runs' integrator (`ros2`, `ros34pw2`, `bs32` or `rk4`, as `run --integrator`; default the
-    /// scenario's `[integrator] method`, ros2)
+    /// nonlinear: the runs' integrator (`ros2`, `ros34pw2` or `bs32`, as `run --integrator`; rk4 is refused for a
+    /// search; default the scenario's `[integrator] method`, ros2)
     #[arg(long)]
     pub integrator: Option<threepiece::integrate::Method>,
     /// linear only: the critical speed in a curve (a steady curving state at every speed tried)
