@@ -1712,10 +1712,7 @@ impl Ros2 {
             x.len()
         );
         // the fixed step (t1 - t0) / (number of steps) and that number, no error control
-        let fixed = opts.fixed_step.map(|hf| {
-            let steps = ((t1 - t0) / hf - 1e-9).ceil().max(1.0);
-            ((t1 - t0) / steps, steps as usize)
-        });
+        let fixed = opts.fixed_step.map(|hf| fixed_grid(t0, t1, hf));
         st.fixed_step = fixed.map(|(h, _)| h);
         let mut jac = DMatrix::<f64>::zeros(n, n);
         let mut lu: Option<P::Lu> = None;
@@ -1762,15 +1759,7 @@ impl Ros2 {
         // THREEPIECE_TRACE=1 (with RUST_LOG=threepiece::integrate=debug) logs every step; read once per run
         let trace = std::env::var_os("THREEPIECE_TRACE").is_some();
         while t < t1 - 1e-12 {
-            if st.steps + st.rejected >= opts.max_steps {
-                return Err(IntegrationError::TooManySteps { t, steps: st.steps });
-            }
-            if crate::interrupt::requested() {
-                return Err(IntegrationError::Interrupted {
-                    t,
-                    signal: crate::interrupt::signal_name(),
-                });
-            }
+            may_step(st, t, &opts)?;
             h = match fixed {
                 Some((hf, _)) => hf,
                 None => h.min(opts.h_max).min(t1 - t),
@@ -1935,27 +1924,13 @@ impl Ros2 {
                     next_out += dt_out;
                 }
                 x.copy_from_slice(&ynew);
-                t += hf;
                 st.steps += 1;
-                if let Some((hf, steps)) = fixed {
-                    // on the grid t0 + k h, without the rounding of the sum, and at t1 exactly at the end
-                    t = if st.steps >= steps {
-                        t1
-                    } else {
-                        t0 + st.steps as f64 * hf
-                    };
-                }
+                t = time_after(t, hf, st, t0, t1, fixed);
                 *t_state = t;
                 consecutive_rejects = 0;
                 jac_age = jac_age.saturating_add(1);
                 fresh_f0 = false;
-                if let Some((i, v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                    return Err(IntegrationError::NotFinite {
-                        t,
-                        component: p.component_name(i),
-                        value: *v,
-                    });
-                }
+                check_finite(p, t, x)?;
                 if stop {
                     return Ok(());
                 }
@@ -1999,9 +1974,10 @@ impl Ros2 {
     /// The explicit methods ([`Method::Rk4`], [`Method::Bs32`]): the same outputs, failures and statistics as the
     /// W-methods (no Jacobians, no factorisations), the states at output times by the cubic Hermite interpolant of
     /// the step's ends and their derivatives (of the methods' order 3-4, where the W-methods interpolate
-    /// linearly). Fixed steps ([`Options::fixed_step`], for RK4 by default from the spectrum at the start, [`Method::Rk4`]) are all accepted; with an
-    /// embedded pair and no fixed step the error control sets the step as for the W-methods (unfiltered: an
-    /// explicit method has no W).
+    /// linearly). Fixed steps ([`Options::fixed_step`]; for RK4 by default from the spectrum at the start,
+    /// [`Method::Rk4`]) are all accepted; with an embedded pair and no fixed step the error control sets the step
+    /// as for the W-methods (unfiltered: an explicit method has no W). A fixed-step run that diverges or throws a
+    /// wheelset off the table fails with [`IntegrationError::ExplicitStep`], which names the step.
     #[allow(clippy::too_many_arguments)]
     fn run_explicit<P: Problem>(
         &mut self,
@@ -2087,10 +2063,7 @@ impl Ros2 {
                 Some(h)
             }
         };
-        let fixed = fixed_h.map(|hf| {
-            let steps = ((t1 - t0) / hf - 1e-9).ceil().max(1.0);
-            ((t1 - t0) / steps, steps as usize)
-        });
+        let fixed = fixed_h.map(|hf| fixed_grid(t0, t1, hf));
         *h_fixed = fixed.map(|(h, _)| h);
         st.fixed_step = *h_fixed;
         let mut k = vec![vec![0.0; n]; stages];
@@ -2114,15 +2087,7 @@ impl Ros2 {
         let trace = std::env::var_os("THREEPIECE_TRACE").is_some();
         let (mut err_prev, mut rejected_before) = (1.0f64, false);
         while t < t1 - 1e-12 {
-            if st.steps + st.rejected >= opts.max_steps {
-                return Err(IntegrationError::TooManySteps { t, steps: st.steps });
-            }
-            if crate::interrupt::requested() {
-                return Err(IntegrationError::Interrupted {
-                    t,
-                    signal: crate::interrupt::signal_name(),
-                });
-            }
+            may_step(st, t, &opts)?;
             h = match fixed {
                 Some((hf, _)) => hf,
                 None => h.min(opts.h_max).min(t1 - t),
@@ -2202,23 +2167,10 @@ impl Ros2 {
                 }
                 x.copy_from_slice(&ynew);
                 std::mem::swap(&mut k[0], &mut f_end);
-                t += h;
                 st.steps += 1;
-                if let Some((hf, steps)) = fixed {
-                    t = if st.steps >= steps {
-                        t1
-                    } else {
-                        t0 + st.steps as f64 * hf
-                    };
-                }
+                t = time_after(t, h, st, t0, t1, fixed);
                 *t_state = t;
-                if let Some((i, v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                    return Err(IntegrationError::NotFinite {
-                        t,
-                        component: p.component_name(i),
-                        value: *v,
-                    });
-                }
+                check_finite(p, t, x)?;
                 if stop {
                     return Ok(());
                 }
@@ -2282,6 +2234,48 @@ fn combine_add(y: &mut [f64], h: f64, a: &[f64], k: &[Vec<f64>]) {
                 *yi += c * ki;
             }
         }
+    }
+}
+
+/// The fixed step's grid from t0 to t1: the step `(t1 - t0) / ceil((t1 - t0) / hf)` and the number of steps.
+fn fixed_grid(t0: f64, t1: f64, hf: f64) -> (f64, usize) {
+    let steps = ((t1 - t0) / hf - 1e-9).ceil().max(1.0);
+    ((t1 - t0) / steps, steps as usize)
+}
+
+/// Refuses another step beyond the step budget, or once a signal asked the program to stop.
+fn may_step(st: &Stats, t: f64, opts: &Options) -> Result<(), IntegrationError> {
+    if st.steps + st.rejected >= opts.max_steps {
+        return Err(IntegrationError::TooManySteps { t, steps: st.steps });
+    }
+    if crate::interrupt::requested() {
+        return Err(IntegrationError::Interrupted {
+            t,
+            signal: crate::interrupt::signal_name(),
+        });
+    }
+    Ok(())
+}
+
+/// The time after the accepted step that took `t` by `h` (counted in `st.steps` already): with fixed steps on the
+/// grid t0 + k h, without the rounding of the sum, and at t1 exactly at the end.
+fn time_after(t: f64, h: f64, st: &Stats, t0: f64, t1: f64, fixed: Option<(f64, usize)>) -> f64 {
+    match fixed {
+        Some((_, steps)) if st.steps >= steps => t1,
+        Some((hf, _)) => t0 + st.steps as f64 * hf,
+        None => t + h,
+    }
+}
+
+/// The first component of the state `x` at `t` that is not finite, as the error.
+fn check_finite<P: Problem>(p: &P, t: f64, x: &[f64]) -> Result<(), IntegrationError> {
+    match x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        Some((i, v)) => Err(IntegrationError::NotFinite {
+            t,
+            component: p.component_name(i),
+            value: *v,
+        }),
+        None => Ok(()),
     }
 }
 
