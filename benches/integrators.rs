@@ -50,7 +50,7 @@ fn main() {
     // bound would buy), the same with the friction branches locked over a step, and ROS34PW2
     // (method, locked, rtol, fixed step): the explicit methods' fixed steps about the stability limit of the
     // wagon's stiffest eigenvalues (integrate::RK4_STEP)
-    let configs: [(Method, bool, f64, Option<f64>); 20] = [
+    let configs: [(Method, bool, f64, Option<f64>); 21] = [
         (Method::Ros2, false, 1e-3, None),
         (Method::Ros34pw2, false, 1e-3, None),
         (Method::Ros34pw2, false, 3e-4, None),
@@ -71,6 +71,7 @@ fn main() {
         (Method::Rk4, false, 1e-3, Some(0.8e-3)),
         (Method::Bs32, false, 1e-3, None),
         (Method::Bs32, false, 1e-4, None),
+        (Method::Auto, false, 1e-3, None),
     ];
     let simulated = distance / sc.speed;
     let mut walls = vec![Vec::new(); configs.len()];

@@ -6,7 +6,7 @@
 //! wheel load); each also with the friction branches locked over a step (`Options::lock_modes`, the lines named
 //! `..._locked`; its runs interleaved with the default's, its accuracy against the same unlocked tight runs), and
 //! with the explicit Bogacki-Shampine 3(2) pair at the default tolerance (`Method::Bs32`, the lines named
-//! `..._bs32`, likewise). Baseline in the same
+//! `..._bs32`, likewise) and `auto`, the two in turns (`..._auto`). Baseline in the same
 //! run: the cost of one right-hand side evaluation and of one Jacobian, so that machines can be compared.
 
 use std::time::Instant;
@@ -121,13 +121,20 @@ fn main() {
         method: Method::Bs32,
         ..opts
     };
-    let (mut walls, mut walls_locked, mut walls_bs32) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut last, mut last_locked, mut last_bs32) = (None, None, None);
+    // ROS2 and bs32 in turns, each segment with the cheaper
+    let auto = Options {
+        method: Method::Auto,
+        ..opts
+    };
+    let (mut walls, mut walls_locked, mut walls_bs32, mut walls_auto) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut last, mut last_locked, mut last_bs32, mut last_auto) = (None, None, None, None);
     for _ in 0..3 {
         for (o, w, l) in [
             (&opts, &mut walls, &mut last),
             (&locked, &mut walls_locked, &mut last_locked),
             (&bs32, &mut walls_bs32, &mut last_bs32),
+            (&auto, &mut walls_auto, &mut last_auto),
         ] {
             let (_, s) = run_variant(&sc, pair, &table, sc.distance, o, None)
                 .map_err(|e| e.2)
@@ -141,6 +148,7 @@ fn main() {
         ("", walls, last),
         ("_locked", walls_locked, last_locked),
         ("_bs32", walls_bs32, last_bs32),
+        ("_auto", walls_auto, last_auto),
     ] {
         let s = s.unwrap();
         let wall = median(w);
@@ -160,7 +168,12 @@ fn main() {
             .map_err(|e| e.2)
             .unwrap();
         // the default and the locked branches, each against the same (unlocked) tight run
-        for (name, o) in [("", &opts), ("_locked", &locked), ("_bs32", &bs32)] {
+        for (name, o) in [
+            ("", &opts),
+            ("_locked", &locked),
+            ("_bs32", &bs32),
+            ("_auto", &auto),
+        ] {
             let (a, _) = run_variant(&sc, pair, &table, d, o, None)
                 .map_err(|e| e.2)
                 .unwrap();
@@ -208,7 +221,12 @@ fn main() {
     let (b, _) = run_variant(&sc1, pair1, &table, 120.0, &opts.tighter(10.0), None)
         .map_err(|e| e.2)
         .unwrap();
-    for (name, o) in [("", &opts), ("_locked", &locked), ("_bs32", &bs32)] {
+    for (name, o) in [
+        ("", &opts),
+        ("_locked", &locked),
+        ("_bs32", &bs32),
+        ("_auto", &auto),
+    ] {
         let (a, _) = run_variant(&sc1, pair1, &table, 120.0, o, None)
             .map_err(|e| e.2)
             .unwrap();

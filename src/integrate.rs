@@ -103,6 +103,10 @@ pub enum Method {
     /// the next step's first (3 right-hand sides a step), order 3, error control by the embedded order 2; stable to
     /// -2.51 on the real axis. The error control also holds the step within the stability limit.
     Bs32,
+    /// ROS2 and bs32 in turns, each segment of the run with the one that costs less (measured by a count of the
+    /// work, [`auto_cost`], so that results are reproducible): bs32 where the motion holds ROS2's step (irregular
+    /// track, hunting), ROS2 where its step can grow (quiet track, low speed). See `Ros2::run_auto`.
+    Auto,
 }
 
 /// [`Method::Rk4`]'s largest default step (s), for accuracy: on case 4.2's first 200 m, against ROS34PW2 at rtol
@@ -228,13 +232,14 @@ impl Method {
             Method::Ros2 => 1.0 + std::f64::consts::FRAC_1_SQRT_2,
             Method::Ros34pw2 => ros34pw2::GAMMA,
             Method::Rk4 | Method::Bs32 => 0.0,
+            Method::Auto => Method::Ros2.gamma(),
         }
     }
 
     /// The step-size controller's exponent, -1 / (embedded order + 1).
     fn error_exponent(self) -> f64 {
         match self {
-            Method::Ros2 => -0.5,
+            Method::Ros2 | Method::Auto => -0.5,
             Method::Ros34pw2 | Method::Bs32 => -1.0 / 3.0,
             Method::Rk4 => 0.0,
         }
@@ -245,8 +250,14 @@ impl Method {
         match self {
             Method::Rk4 => Some(&RK4),
             Method::Bs32 => Some(&BS32),
-            Method::Ros2 | Method::Ros34pw2 => None,
+            Method::Ros2 | Method::Ros34pw2 | Method::Auto => None,
         }
+    }
+
+    /// True where the method can lock the friction laws' branches over a step ([`Options::lock_modes`]): the
+    /// W-methods. An explicit method evaluates each stage's own branches (and `Auto` runs one).
+    pub fn takes_locking(self) -> bool {
+        matches!(self, Method::Ros2 | Method::Ros34pw2)
     }
 
     /// True for the explicit methods (no Jacobian, no linear solves, no locking of the friction branches).
@@ -261,15 +272,17 @@ impl Method {
             Method::Ros34pw2 => "ros34pw2",
             Method::Rk4 => "rk4",
             Method::Bs32 => "bs32",
+            Method::Auto => "auto",
         }
     }
 
     /// Every method by its name, for parsing.
-    const CHOICES: [(&'static str, Method); 4] = [
+    const CHOICES: [(&'static str, Method); 5] = [
         (Method::Ros2.name(), Method::Ros2),
         (Method::Ros34pw2.name(), Method::Ros34pw2),
         (Method::Rk4.name(), Method::Rk4),
         (Method::Bs32.name(), Method::Bs32),
+        (Method::Auto.name(), Method::Auto),
     ];
 }
 
@@ -1698,9 +1711,108 @@ impl Ros2 {
         dt_out: f64,
         mut observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
     ) -> Result<(), IntegrationError> {
-        if let Some(tab) = self.opts.method.tableau() {
-            return self.run_explicit(tab, p, x, t0, t1, dt_out, observe);
+        let mut span = Span::whole(t0, t1, self.opts.h_init);
+        match self.opts.method {
+            Method::Auto => self.run_auto(p, x, t0, t1, dt_out, observe),
+            m => match m.tableau() {
+                Some(tab) => self.run_explicit(tab, p, x, t0, t1, dt_out, &mut observe, &mut span),
+                None => self.run_w(p, x, t0, t1, dt_out, &mut observe, &mut span),
+            },
         }
+    }
+
+    /// [`Method::Auto`]: ROS2 and bs32 in turns, over segments of [`AUTO_SEGMENT`] s, each segment with the one of
+    /// the two that costs less by a deterministic count of the work ([`auto_cost`]), so that the results are
+    /// reproducible. Every [`AUTO_PROBE_EVERY`] segments the other one runs a segment, and takes over where it
+    /// costs less than [`AUTO_MARGIN`] of the last segment of the one in use. The outputs are those of the whole
+    /// integration (the same output times), each segment continuing where the last one stopped with the step it
+    /// ended with.
+    fn run_auto<P: Problem>(
+        &mut self,
+        p: &mut P,
+        x: &mut [f64],
+        t0: f64,
+        t1: f64,
+        dt_out: f64,
+        mut observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
+    ) -> Result<(), IntegrationError> {
+        let base = self.opts;
+        let methods = [Method::Ros2, Method::Bs32];
+        let mut span = Span::whole(t0, t1, base.h_init);
+        let mut h_of = [base.h_init; 2];
+        let mut rate: [Option<f64>; 2] = [None, None];
+        let (mut current, mut segment, mut t) = (0usize, 0usize, t0);
+        // the segment after the first probes; a probe that does not take over doubles the interval to the next
+        // one (up to AUTO_PROBE_MAX), a change of method sets it back to AUTO_PROBE_EVERY
+        let (mut next_probe, mut interval) = (1usize, AUTO_PROBE_EVERY);
+        while t < t1 - 1e-12 && !span.stopped {
+            let probe = segment == next_probe;
+            let m = if probe { 1 - current } else { current };
+            let tb = if t1 - t < 1.5 * AUTO_SEGMENT {
+                t1
+            } else {
+                t + AUTO_SEGMENT
+            };
+            self.opts = Options {
+                method: methods[m],
+                ..base
+            };
+            span.h_start = h_of[m];
+            let before = self.stats;
+            let r = match methods[m].tableau() {
+                Some(tab) => self.run_explicit(tab, p, x, t, tb, dt_out, &mut observe, &mut span),
+                None => self.run_w(p, x, t, tb, dt_out, &mut observe, &mut span),
+            };
+            self.opts = base;
+            r?;
+            span.observe_start = false;
+            h_of[m] = span.h_end;
+            let t_end = self.t;
+            if t_end > t {
+                rate[m] = Some(auto_cost(&self.stats, &before) / (t_end - t));
+            }
+            log::debug!(
+                "auto: segment {segment} {} {t:.3}-{t_end:.3} s, cost rate {:.0} (ros2 {:?}, bs32 {:?})",
+                methods[m].name(),
+                rate[m].unwrap_or(f64::NAN),
+                rate[0].map(|r| r.round()),
+                rate[1].map(|r| r.round())
+            );
+            // the other method takes over where its last segment cost less than AUTO_MARGIN of the last one of the
+            // method in use: after a probe that won, or when the one in use has come to cost more than the other's
+            // last (its rate then measured again)
+            let other = 1 - current;
+            let mut switched = false;
+            if let (Some(a), Some(b)) = (rate[other], rate[current]) {
+                if a < AUTO_MARGIN * b {
+                    current = other;
+                    switched = true;
+                }
+            }
+            if switched {
+                interval = AUTO_PROBE_EVERY;
+                next_probe = segment + interval;
+            } else if probe {
+                interval = (2 * interval).min(AUTO_PROBE_MAX);
+                next_probe = segment + interval;
+            }
+            t = t_end;
+            segment += 1;
+        }
+        Ok(())
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn run_w<P: Problem>(
+        &mut self,
+        p: &mut P,
+        x: &mut [f64],
+        t0: f64,
+        t1: f64,
+        dt_out: f64,
+        mut observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
+        span: &mut Span,
+    ) -> Result<(), IntegrationError> {
         let opts = self.opts;
         let (st, t_state) = (&mut self.stats, &mut self.t);
         let gamma = opts.method.gamma();
@@ -1734,32 +1846,40 @@ impl Ros2 {
         let tw = ros34pw2::transformed();
         let mut u = match opts.method {
             Method::Ros34pw2 => vec![vec![0.0; n]; 4],
-            Method::Ros2 | Method::Rk4 | Method::Bs32 => Vec::new(),
+            Method::Ros2 | Method::Rk4 | Method::Bs32 | Method::Auto => Vec::new(),
         };
         let expo = opts.method.error_exponent();
         let scale: Vec<f64> = (0..n).map(|i| p.atol(i, &opts)).collect();
         let mut t = t0;
-        let mut h = fixed.map_or(opts.h_init, |(hf, _)| hf);
-        let mut next_out = t0;
+        let mut h = fixed.map_or(span.h_start, |(hf, _)| hf);
         // a step's first stage records the laws' branches, its later stages take them again
         let (record, replay) = if opts.lock_modes {
             (LockMode::Record, LockMode::Replay)
         } else {
             (LockMode::Off, LockMode::Off)
         };
-        // the first output
-        locked(p, record, |p| p.rhs_for_output(t, x, &mut f0))?;
-        st.rhs_evals += 1;
-        if observe(t, x, p).is_break() {
-            return Ok(());
+        // the first output, unless an earlier span observed it
+        if span.observe_start {
+            locked(p, record, |p| p.rhs_for_output(t, x, &mut f0))?;
+            st.rhs_evals += 1;
+            if observe(t, x, p).is_break() {
+                span.stopped = true;
+                return Ok(());
+            }
+            span.next_out += dt_out;
+        } else {
+            locked(p, record, |p| p.rhs(t, x, &mut f0))?;
+            st.rhs_evals += 1;
         }
-        next_out += dt_out;
         let mut fresh_f0 = true;
         let mut consecutive_rejects = 0usize;
         // THREEPIECE_TRACE=1 (with RUST_LOG=threepiece::integrate=debug) logs every step; read once per run
         let trace = std::env::var_os("THREEPIECE_TRACE").is_some();
+        // the step the control asked for before the end cut it (a segment's next one starts from it)
+        let mut h_free = h;
         while t < t1 - 1e-12 {
             may_step(st, t, &opts)?;
+            h_free = h;
             h = match fixed {
                 Some((hf, _)) => hf,
                 None => h.min(opts.h_max).min(t1 - t),
@@ -1801,7 +1921,7 @@ impl Ros2 {
             st.rhs_evals += p.time_derivative(t, x, &f0, hf, &mut ft)?;
             // the stages: `ynew`, and the error estimate into `tmp` (before its filter)
             let r = match opts.method {
-                Method::Ros2 => {
+                Method::Ros2 | Method::Auto => {
                     for i in 0..n {
                         tmp[i] = f0[i] + gamma * hf * ft[i];
                     }
@@ -1913,15 +2033,19 @@ impl Ros2 {
             if accept {
                 // accepted: outputs inside the step
                 let mut stop = false;
-                while !stop && next_out <= t + hf + 1e-12 && next_out <= t1 + 1e-12 {
-                    let a = (next_out - t) / hf;
+                while !stop
+                    && span.next_out <= t + hf + 1e-12
+                    && span.next_out <= span.out_end + 1e-12
+                {
+                    let to = span.next_out;
+                    let a = (to - t) / hf;
                     for i in 0..n {
                         xo[i] = x[i] + a * (ynew[i] - x[i]);
                     }
-                    if p.rhs_for_output(next_out, &xo, &mut tmp).is_ok() {
-                        stop = observe(next_out, &xo, p).is_break();
+                    if p.rhs_for_output(to, &xo, &mut tmp).is_ok() {
+                        stop = observe(to, &xo, p).is_break();
                     }
-                    next_out += dt_out;
+                    span.next_out += dt_out;
                 }
                 x.copy_from_slice(&ynew);
                 st.steps += 1;
@@ -1932,6 +2056,7 @@ impl Ros2 {
                 fresh_f0 = false;
                 check_finite(p, t, x)?;
                 if stop {
+                    span.stopped = true;
                     return Ok(());
                 }
                 let fac = (0.8 * err.max(1e-10).powf(expo)).clamp(0.2, 2.0);
@@ -1968,6 +2093,7 @@ impl Ros2 {
                 }
             }
         }
+        span.h_end = h.max(h_free.min(opts.h_max));
         Ok(())
     }
 
@@ -1988,9 +2114,10 @@ impl Ros2 {
         t1: f64,
         dt_out: f64,
         observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
+        span: &mut Span,
     ) -> Result<(), IntegrationError> {
         let mut h_fixed = None;
-        let r = self.explicit_steps(tab, p, x, t0, t1, dt_out, observe, &mut h_fixed);
+        let r = self.explicit_steps(tab, p, x, t0, t1, dt_out, observe, &mut h_fixed, span);
         match (r, h_fixed) {
             (Err(e), Some(h))
                 if matches!(
@@ -2020,6 +2147,7 @@ impl Ros2 {
         dt_out: f64,
         mut observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
         h_fixed: &mut Option<f64>,
+        span: &mut Span,
     ) -> Result<(), IntegrationError> {
         let opts = self.opts;
         let (st, t_state) = (&mut self.stats, &mut self.t);
@@ -2076,18 +2204,26 @@ impl Ros2 {
         let expo = opts.method.error_exponent();
         let scale: Vec<f64> = (0..n).map(|i| p.atol(i, &opts)).collect();
         let mut t = t0;
-        let mut h = fixed.map_or(opts.h_init, |(hf, _)| hf);
-        let mut next_out = t0;
-        p.rhs_for_output(t, x, &mut k[0])?;
-        st.rhs_evals += 1;
-        if observe(t, x, p).is_break() {
-            return Ok(());
+        let mut h = fixed.map_or(span.h_start, |(hf, _)| hf);
+        if span.observe_start {
+            p.rhs_for_output(t, x, &mut k[0])?;
+            st.rhs_evals += 1;
+            if observe(t, x, p).is_break() {
+                span.stopped = true;
+                return Ok(());
+            }
+            span.next_out += dt_out;
+        } else {
+            p.rhs(t, x, &mut k[0])?;
+            st.rhs_evals += 1;
         }
-        next_out += dt_out;
         let trace = std::env::var_os("THREEPIECE_TRACE").is_some();
         let (mut err_prev, mut rejected_before) = (1.0f64, false);
+        // the step the control asked for before the end cut it (a segment's next one starts from it)
+        let mut h_free = h;
         while t < t1 - 1e-12 {
             may_step(st, t, &opts)?;
+            h_free = h;
             h = match fixed {
                 Some((hf, _)) => hf,
                 None => h.min(opts.h_max).min(t1 - t),
@@ -2147,9 +2283,13 @@ impl Ros2 {
                     st.rhs_evals += 1;
                 }
                 let mut stop = false;
-                while !stop && next_out <= t + h + 1e-12 && next_out <= t1 + 1e-12 {
+                while !stop
+                    && span.next_out <= t + h + 1e-12
+                    && span.next_out <= span.out_end + 1e-12
+                {
+                    let to = span.next_out;
                     // cubic Hermite between (x, k[0]) and (ynew, f_end)
-                    let th = ((next_out - t) / h).clamp(0.0, 1.0);
+                    let th = ((to - t) / h).clamp(0.0, 1.0);
                     let (t2, t3) = (th * th, th * th * th);
                     let (h00, h10, h01, h11) = (
                         2.0 * t3 - 3.0 * t2 + 1.0,
@@ -2160,10 +2300,10 @@ impl Ros2 {
                     for i in 0..n {
                         xo[i] = h00 * x[i] + h10 * h * k[0][i] + h01 * ynew[i] + h11 * h * f_end[i];
                     }
-                    if p.rhs_for_output(next_out, &xo, &mut tmp).is_ok() {
-                        stop = observe(next_out, &xo, p).is_break();
+                    if p.rhs_for_output(to, &xo, &mut tmp).is_ok() {
+                        stop = observe(to, &xo, p).is_break();
                     }
-                    next_out += dt_out;
+                    span.next_out += dt_out;
                 }
                 x.copy_from_slice(&ynew);
                 std::mem::swap(&mut k[0], &mut f_end);
@@ -2172,6 +2312,7 @@ impl Ros2 {
                 *t_state = t;
                 check_finite(p, t, x)?;
                 if stop {
+                    span.stopped = true;
                     return Ok(());
                 }
                 if fixed.is_none() {
@@ -2215,8 +2356,67 @@ impl Ros2 {
                 }
             }
         }
+        span.h_end = h.max(h_free.min(opts.h_max));
         Ok(())
     }
+}
+
+/// Where one call of an integration loop sits in the whole integration (the whole of it, or a segment of
+/// [`Method::Auto`]): the next output time, carried from call to call so that the output times are those of the
+/// whole integration; whether the call observes its start; the end of the outputs (the whole integration's t1, so
+/// that a step beyond a segment's end outputs what it covers); the step to start from, and the one to go on with.
+struct Span {
+    next_out: f64,
+    observe_start: bool,
+    out_end: f64,
+    h_start: f64,
+    h_end: f64,
+    stopped: bool,
+}
+
+impl Span {
+    fn whole(t0: f64, t1: f64, h: f64) -> Span {
+        Span {
+            next_out: t0,
+            observe_start: true,
+            out_end: t1,
+            h_start: h,
+            h_end: h,
+            stopped: false,
+        }
+    }
+}
+
+/// [`Method::Auto`]'s segment (s): 5 m at 20 m/s, a few hundred steps of either method, so that a segment's cost
+/// rate is not dominated by the start of its loop (a Jacobian and a factorisation for ROS2).
+pub const AUTO_SEGMENT: f64 = 0.25;
+/// After this many segments [`Method::Auto`] runs one with the method not in use (its cost measured), and after
+/// twice as many again while the probes lose, up to [`AUTO_PROBE_MAX`]: at most 1 in 8 segments run the dearer
+/// method, and fewer where one method keeps winning (at 5 m/s bs32 costs ten times ROS2).
+pub const AUTO_PROBE_EVERY: usize = 8;
+/// The longest interval between [`Method::Auto`]'s probes, in segments (16 s).
+pub const AUTO_PROBE_MAX: usize = 64;
+/// [`Method::Auto`] takes the other method where its segment cost less than this fraction of the last segment of
+/// the one in use: a hysteresis against the variation from one segment's motion to the next.
+pub const AUTO_MARGIN: f64 = 0.85;
+
+/// The work of an integration between two statistics, in right-hand sides: a Jacobian 6.1, a factorisation 2.5,
+/// and each step tried of a W-method its three solves at 0.34 (ROS2 on the wagon, this machine: a right-hand side
+/// 3.73 us and a Jacobian 22.9 us in `cargo bench --bench realtime`, a factorisation 9 us and a solve 1.3 us from
+/// `perf` of case 4.2, docs/performance.md twelfth session). A count, not a clock, so that [`Method::Auto`]'s
+/// choices, and so its results, are the same on every run.
+pub fn auto_cost(after: &Stats, before: &Stats) -> f64 {
+    let d = |a: usize, b: usize| (a - b) as f64;
+    let tried = d(after.steps + after.rejected, before.steps + before.rejected);
+    let solves = if after.factorisations > before.factorisations {
+        3.0 * tried
+    } else {
+        0.0
+    };
+    d(after.rhs_evals, before.rhs_evals)
+        + 6.1 * d(after.jac_evals, before.jac_evals)
+        + 2.5 * d(after.factorisations, before.factorisations)
+        + 0.34 * solves
 }
 
 /// `y = x + h sum_j a_j k_j` over the coefficients given (a stage's row of the tableau, or its weights).

@@ -26,7 +26,7 @@
 //! [integrator]
 //! rtol = 1e-3
 //! lock_modes = false            # the friction laws' branches locked over a step (see `integrate::Options`)
-//! method = "ros2"               # ros2 | ros34pw2 | rk4 | bs32 (`integrate::Method`; `run --integrator` overrides)
+//! method = "ros2"               # ros2 | ros34pw2 | rk4 | bs32 | auto (`integrate::Method`; `run --integrator` overrides)
 //! [contact]                     # the contact table (default: S1002 on the benchmark UIC60 1:40, 1435 mm)
 //! gauge_mm = 1067.0; flange_back_mm = 992.0; rail = "uic60"   # or "uic60_true"
 //! rail_inclination_1_in = 40.0  # a further tilt of the rail profile
@@ -864,10 +864,10 @@ impl Check<'_> {
                 file: file.to_path_buf(),
                 field: "integrator.method".into(),
                 value: m.to_string(),
-                expected: "ros2, ros34pw2, rk4 or bs32".into(),
+                expected: "ros2, ros34pw2, rk4, bs32 or auto".into(),
             })?,
         };
-        if method.is_explicit() && lock_modes {
+        if !method.takes_locking() && lock_modes {
             return Err(ScenarioError::Choice {
                 file: file.to_path_buf(),
                 field: "integrator.method".into(),

@@ -559,6 +559,14 @@ fn the_explicit_integrators_and_their_refusals() {
             ],
             "integrator.method",
         ),
+        (
+            vec!["run", "4.2", "--integrator", "auto", "--lock-modes"],
+            "--no-lock-modes",
+        ),
+        (
+            vec!["run", "4.2", "--integrator", "auto", "--step-ms", "0.5"],
+            "explicit integrators",
+        ),
     ] {
         let o = bin()
             .args(&args)

@@ -1026,3 +1026,73 @@ fn output_times_and_an_early_end() {
         "x {x:?}, exact {exact:?} at {t_end}"
     );
 }
+
+/// `auto` runs ROS2 and bs32 in segments of `AUTO_SEGMENT`: its output times are those of one integration (the
+/// running sum from t0, the last at one of `last_output_times`), its result converges to the closed form as the
+/// others' do, it stops at an early end as they do, and it is deterministic (the same run twice gives the same
+/// statistics and state bit for bit).
+#[test]
+fn auto_keeps_the_output_times_and_the_accuracy() {
+    use std::ops::ControlFlow;
+    use threepiece::integrate::{last_output_times, AUTO_SEGMENT};
+    let osc = || Oscillator {
+        zeta: 0.05,
+        omega: 20.0,
+        jac: Jac::Exact,
+    };
+    let opts = Options {
+        method: Method::Auto,
+        rtol: 1e-6,
+        atol_pos: 1e-6,
+        atol_vel: 1e-6,
+        ..Options::default()
+    };
+    // over several segments, with output times off the segments' ends
+    let (t1, dt) = (12.3 * AUTO_SEGMENT, 0.0137);
+    let run = || {
+        let mut times = Vec::new();
+        let mut worst = 0.0f64;
+        let mut x = vec![1.0, 0.0];
+        let mut r = Ros2::new(opts);
+        let st = r
+            .integrate(&mut osc(), &mut x, 0.0, t1, dt, |t, x, _| {
+                times.push(t);
+                let e = osc().exact(t);
+                worst = worst.max((x[0] - e[0]).abs());
+            })
+            .unwrap();
+        (times, worst, x, st, r.time())
+    };
+    let (times, worst, x, st, t_end) = run();
+    let mut sum = 0.0;
+    for &t in &times {
+        assert_eq!(t, sum, "an output off the running sum");
+        sum += dt;
+    }
+    assert!(last_output_times(0.0, t1, dt).contains(times.last().unwrap()));
+    assert!(t_end >= t1 && t_end < t1 + 0.01, "ends at {t_end}");
+    // the local error per step at rtol 1e-6 over a few hundred steps, on an amplitude of 1
+    assert!(worst < 1e-4, "largest output error {worst:e}");
+    let (_, _, x2, st2, _) = run();
+    assert_eq!(x, x2, "the same state twice");
+    assert_eq!(st.steps, st2.steps);
+    // an early end in a later segment
+    let mut seen = 0;
+    let mut y = vec![1.0, 0.0];
+    let mut r = Ros2::new(opts);
+    r.integrate_until(&mut osc(), &mut y, 0.0, t1, dt, |_, _, _| {
+        seen += 1;
+        if seen == 150 {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    })
+    .unwrap();
+    assert_eq!(seen, 150);
+    assert!(
+        r.time() >= 149.0 * dt && r.time() < t1,
+        "stopped at {}",
+        r.time()
+    );
+}

@@ -172,8 +172,8 @@ fn default_tolerance_agrees_with_a_100_times_tighter_one() {
 }
 
 /// The explicit methods agree with the same 100 times tighter ROS2 run within the default tolerance's bounds
-/// above: RK4 at its default fixed step (integrate::RK4_STEP) and the Bogacki-Shampine pair at the default
-/// tolerance (a validation against a converged solution, with the same stated bounds).
+/// above: RK4 at its default fixed step (integrate::RK4_STEP), the Bogacki-Shampine pair and `auto` (the two in
+/// turns) at the default tolerance (a validation against a converged solution, with the same stated bounds).
 #[test]
 fn the_explicit_methods_agree_with_a_tight_run() {
     use threepiece::integrate::Method;
@@ -181,12 +181,17 @@ fn the_explicit_methods_agree_with_a_tight_run() {
     let sc = scenario(text);
     let o = Options::default();
     let (b, _) = run(&sc, 12.0, &o.tighter(100.0));
-    for method in [Method::Rk4, Method::Bs32] {
+    for method in [Method::Rk4, Method::Bs32, Method::Auto] {
         let (a, sa) = run(&sc, 12.0, &Options { method, ..o });
-        assert_eq!(
-            sa.factorisations, 0,
-            "{method:?}: an explicit method solves nothing"
-        );
+        if method == Method::Auto {
+            // its first segment is ROS2's
+            assert!(sa.factorisations > 0, "{sa:?}");
+        } else {
+            assert_eq!(
+                sa.factorisations, 0,
+                "{method:?}: an explicit method solves nothing"
+            );
+        }
         if method == Method::Rk4 {
             assert_eq!(
                 sa.jacobian_evaluations, 1,
@@ -202,7 +207,7 @@ fn the_explicit_methods_agree_with_a_tight_run() {
                 "0.6 s in steps of {h}"
             );
             assert_eq!(sa.integrator, "rk4");
-        } else {
+        } else if method == Method::Bs32 {
             assert_eq!(sa.jacobian_evaluations, 0);
         }
         for (col, frac, floor) in [

@@ -356,9 +356,10 @@ fn checked_rtol(rtol: f64) -> Result<f64> {
 /// Refuses the friction branches' locking with an explicit integrator, which evaluates each stage's own.
 fn no_lock_with_explicit(method: threepiece::integrate::Method, lock: bool) -> Result<()> {
     anyhow::ensure!(
-        !(lock && method.is_explicit()),
-        "integrator {}: an explicit method evaluates each stage's own friction branches, so locking them \
-         (--lock-modes, or the scenario's `[integrator] lock_modes = true`) does not apply; pass --no-lock-modes",
+        !lock || method.takes_locking(),
+        "integrator {}: an explicit method (bs32 and rk4, and auto, which runs bs32 in turns) evaluates each \
+         stage's own friction branches, so locking them (--lock-modes, or the scenario's `[integrator] lock_modes = \
+         true`) does not apply; pass --no-lock-modes",
         method.name()
     );
     Ok(())
@@ -369,6 +370,7 @@ fn no_lock_with_explicit(method: threepiece::integrate::Method, lock: bool) -> R
 fn explicit_options(a: &RunArgs, opts: &mut threepiece::integrate::Options) -> Result<()> {
     let method = opts.method;
     let name = method.name();
+    no_lock_with_explicit(method, opts.lock_modes)?;
     if !method.is_explicit() {
         anyhow::ensure!(
             a.step_ms.is_none(),
@@ -377,7 +379,6 @@ fn explicit_options(a: &RunArgs, opts: &mut threepiece::integrate::Options) -> R
         );
         return Ok(());
     }
-    no_lock_with_explicit(method, opts.lock_modes)?;
     anyhow::ensure!(
         a.jac_age.is_none(),
         "--jac-age: the explicit integrator {name} reuses no Jacobian between steps"
