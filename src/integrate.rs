@@ -1723,10 +1723,14 @@ impl Ros2 {
 
     /// [`Method::Auto`]: ROS2 and bs32 in turns, over segments of [`AUTO_SEGMENT`] s, each segment with the one of
     /// the two that costs less by a deterministic count of the work ([`auto_cost`]), so that the results are
-    /// reproducible. Every [`AUTO_PROBE_EVERY`] segments the other one runs a segment, and takes over where it
-    /// costs less than [`AUTO_MARGIN`] of the last segment of the one in use. The outputs are those of the whole
-    /// integration (the same output times), each segment continuing where the last one stopped with the step it
-    /// ended with.
+    /// reproducible. ROS2 runs the first segment and bs32 the second (a probe); later probes of the method not in
+    /// use come [`AUTO_PROBE_EVERY`] segments after a change of method, the interval doubling after each probe
+    /// that does not take over (up to [`AUTO_PROBE_MAX`]). The other method takes over whenever its last segment
+    /// cost less than [`AUTO_MARGIN`] of the last one of the method in use (after a probe, or when the method in
+    /// use has come to cost more). The outputs are those of the whole integration (the same output times), each
+    /// segment continuing where the last one stopped with the step it ended with. A probe runs its whole segment
+    /// (its cost is not capped), and a failure in any segment ends the integration. A fixed step and the
+    /// friction branches' locking are ignored (with a warning; the command line and the scenario refuse them).
     fn run_auto<P: Problem>(
         &mut self,
         p: &mut P,
@@ -1736,8 +1740,30 @@ impl Ros2 {
         dt_out: f64,
         mut observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
     ) -> Result<(), IntegrationError> {
-        let base = self.opts;
+        // a fixed step and the branches' locking are not auto's (the command line and the scenario refuse them)
+        if self.opts.fixed_step.is_some() || self.opts.lock_modes {
+            log::warn!("auto: the fixed step and the friction branches' locking are ignored");
+        }
+        let base = Options {
+            fixed_step: None,
+            lock_modes: false,
+            ..self.opts
+        };
         let methods = [Method::Ros2, Method::Bs32];
+        if !(t0 < t1 - 1e-12) {
+            // nothing to step: ROS2 observes the start, as every method does
+            self.opts = Options {
+                method: Method::Ros2,
+                ..base
+            };
+            let mut span = Span::whole(t0, t1, base.h_init);
+            let r = self.run_w(p, x, t0, t1, dt_out, &mut observe, &mut span);
+            self.opts = Options {
+                method: Method::Auto,
+                ..base
+            };
+            return r;
+        }
         let mut span = Span::whole(t0, t1, base.h_init);
         let mut h_of = [base.h_init; 2];
         let mut rate: [Option<f64>; 2] = [None, None];
@@ -1875,15 +1901,16 @@ impl Ros2 {
         let mut consecutive_rejects = 0usize;
         // THREEPIECE_TRACE=1 (with RUST_LOG=threepiece::integrate=debug) logs every step; read once per run
         let trace = std::env::var_os("THREEPIECE_TRACE").is_some();
-        // the step the control asked for before the end cut it (a segment's next one starts from it)
-        let mut h_free = h;
+        // the step the control asked for, and whether the end cut it (a segment's next one then starts from it)
+        let (mut h_free, mut cut) = (h, false);
         while t < t1 - 1e-12 {
             may_step(st, t, &opts)?;
-            h_free = h;
+            h_free = h.min(opts.h_max);
             h = match fixed {
                 Some((hf, _)) => hf,
-                None => h.min(opts.h_max).min(t1 - t),
+                None => h_free.min(t1 - t),
             };
+            cut = h < h_free;
             if !fresh_f0 {
                 locked(p, record, |p| p.rhs(t, x, &mut f0))?;
                 st.rhs_evals += 1;
@@ -2093,7 +2120,7 @@ impl Ros2 {
                 }
             }
         }
-        span.h_end = h.max(h_free.min(opts.h_max));
+        span.h_end = if cut { h.max(h_free) } else { h };
         Ok(())
     }
 
@@ -2219,15 +2246,16 @@ impl Ros2 {
         }
         let trace = std::env::var_os("THREEPIECE_TRACE").is_some();
         let (mut err_prev, mut rejected_before) = (1.0f64, false);
-        // the step the control asked for before the end cut it (a segment's next one starts from it)
-        let mut h_free = h;
+        // the step the control asked for, and whether the end cut it (a segment's next one then starts from it)
+        let (mut h_free, mut cut) = (h, false);
         while t < t1 - 1e-12 {
             may_step(st, t, &opts)?;
-            h_free = h;
+            h_free = h.min(opts.h_max);
             h = match fixed {
                 Some((hf, _)) => hf,
-                None => h.min(opts.h_max).min(t1 - t),
+                None => h_free.min(t1 - t),
             };
+            cut = h < h_free;
             // the stages; k[0] holds F(t, x)
             let mut r = Ok(());
             for s in 1..stages {
@@ -2356,7 +2384,7 @@ impl Ros2 {
                 }
             }
         }
-        span.h_end = h.max(h_free.min(opts.h_max));
+        span.h_end = if cut { h.max(h_free) } else { h };
         Ok(())
     }
 }
@@ -2390,9 +2418,9 @@ impl Span {
 /// [`Method::Auto`]'s segment (s): 5 m at 20 m/s, a few hundred steps of either method, so that a segment's cost
 /// rate is not dominated by the start of its loop (a Jacobian and a factorisation for ROS2).
 pub const AUTO_SEGMENT: f64 = 0.25;
-/// After this many segments [`Method::Auto`] runs one with the method not in use (its cost measured), and after
-/// twice as many again while the probes lose, up to [`AUTO_PROBE_MAX`]: at most 1 in 8 segments run the dearer
-/// method, and fewer where one method keeps winning (at 5 m/s bs32 costs ten times ROS2).
+/// This many segments after a change of method [`Method::Auto`] runs one with the method not in use (its cost
+/// measured), and after twice as many again while the probes lose, up to [`AUTO_PROBE_MAX`]: few probes where one
+/// method keeps winning (at 5 m/s bs32 costs ten times ROS2).
 pub const AUTO_PROBE_EVERY: usize = 8;
 /// The longest interval between [`Method::Auto`]'s probes, in segments (16 s).
 pub const AUTO_PROBE_MAX: usize = 64;
@@ -2401,22 +2429,20 @@ pub const AUTO_PROBE_MAX: usize = 64;
 pub const AUTO_MARGIN: f64 = 0.85;
 
 /// The work of an integration between two statistics, in right-hand sides: a Jacobian 6.1, a factorisation 2.5,
-/// and each step tried of a W-method its three solves at 0.34 (ROS2 on the wagon, this machine: a right-hand side
-/// 3.73 us and a Jacobian 22.9 us in `cargo bench --bench realtime`, a factorisation 9 us and a solve 1.3 us from
-/// `perf` of case 4.2, docs/performance.md twelfth session). A count, not a clock, so that [`Method::Auto`]'s
-/// choices, and so its results, are the same on every run.
+/// and each step tried of a W-method its three solves at 0.34 and the wagon's time derivative of F where only the
+/// rails move at 0.33 (not counted as a right-hand side: `System::time_derivative_rails`). ROS2 on the wagon, this
+/// machine: a right-hand side 3.73 us and a Jacobian 22.9 us in `cargo bench --bench realtime`, a factorisation
+/// 9 us and a solve 1.3 us from `perf` of case 4.2 (docs/performance.md, twelfth session). A count, not a clock,
+/// so that [`Method::Auto`]'s choices, and so its results, are the same on every run.
 pub fn auto_cost(after: &Stats, before: &Stats) -> f64 {
     let d = |a: usize, b: usize| (a - b) as f64;
     let tried = d(after.steps + after.rejected, before.steps + before.rejected);
-    let solves = if after.factorisations > before.factorisations {
-        3.0 * tried
-    } else {
-        0.0
-    };
+    let w_method = after.factorisations > before.factorisations;
+    let per_step = if w_method { 3.0 * 0.34 + 0.33 } else { 0.0 };
     d(after.rhs_evals, before.rhs_evals)
         + 6.1 * d(after.jac_evals, before.jac_evals)
         + 2.5 * d(after.factorisations, before.factorisations)
-        + 0.34 * solves
+        + per_step * tried
 }
 
 /// `y = x + h sum_j a_j k_j` over the coefficients given (a stage's row of the tableau, or its weights).

@@ -872,8 +872,8 @@ impl Check<'_> {
                 file: file.to_path_buf(),
                 field: "integrator.method".into(),
                 value: method.name().into(),
-                expected: "a W-method (ros2 or ros34pw2) with `lock_modes = true`: an explicit method evaluates \
-                           each stage's own friction branches"
+                expected: "a W-method (ros2 or ros34pw2) with `lock_modes = true`: an explicit method (and auto, \
+                           which runs one in turns) evaluates each stage's own friction branches"
                     .into(),
             });
         }
