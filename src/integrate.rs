@@ -1750,7 +1750,7 @@ impl Ros2 {
             ..self.opts
         };
         let methods = [Method::Ros2, Method::Bs32];
-        if !(t0 < t1 - 1e-12) {
+        if t0.partial_cmp(&(t1 - 1e-12)) != Some(std::cmp::Ordering::Less) {
             // nothing to step: ROS2 observes the start, as every method does
             self.opts = Options {
                 method: Method::Ros2,
