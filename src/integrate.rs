@@ -1714,10 +1714,25 @@ impl Ros2 {
         let mut span = Span::whole(t0, t1, self.opts.h_init);
         match self.opts.method {
             Method::Auto => self.run_auto(p, x, t0, t1, dt_out, observe),
-            m => match m.tableau() {
-                Some(tab) => self.run_explicit(tab, p, x, t0, t1, dt_out, &mut observe, &mut span),
-                None => self.run_w(p, x, t0, t1, dt_out, &mut observe, &mut span),
-            },
+            _ => self.run_span(p, x, t0, t1, dt_out, &mut observe, &mut span),
+        }
+    }
+
+    /// One call of the loop of `self.opts.method` (not `Auto`) over `span`.
+    #[allow(clippy::too_many_arguments)]
+    fn run_span<P: Problem>(
+        &mut self,
+        p: &mut P,
+        x: &mut [f64],
+        t0: f64,
+        t1: f64,
+        dt_out: f64,
+        observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
+        span: &mut Span,
+    ) -> Result<(), IntegrationError> {
+        match self.opts.method.tableau() {
+            Some(tab) => self.run_explicit(tab, p, x, t0, t1, dt_out, observe, span),
+            None => self.run_w(p, x, t0, t1, dt_out, observe, span),
         }
     }
 
@@ -1757,7 +1772,7 @@ impl Ros2 {
                 ..base
             };
             let mut span = Span::whole(t0, t1, base.h_init);
-            let r = self.run_w(p, x, t0, t1, dt_out, &mut observe, &mut span);
+            let r = self.run_span(p, x, t0, t1, dt_out, &mut observe, &mut span);
             self.opts = Options {
                 method: Method::Auto,
                 ..base
@@ -1785,10 +1800,7 @@ impl Ros2 {
             };
             span.h_start = h_of[m];
             let before = self.stats;
-            let r = match methods[m].tableau() {
-                Some(tab) => self.run_explicit(tab, p, x, t, tb, dt_out, &mut observe, &mut span),
-                None => self.run_w(p, x, t, tb, dt_out, &mut observe, &mut span),
-            };
+            let r = self.run_span(p, x, t, tb, dt_out, &mut observe, &mut span);
             self.opts = base;
             r?;
             span.observe_start = false;
