@@ -1711,28 +1711,24 @@ impl Ros2 {
         dt_out: f64,
         mut observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
     ) -> Result<(), IntegrationError> {
-        let mut span = Span::whole(t0, t1, self.opts.h_init);
+        let mut span = Span::whole(t0, t1, dt_out, self.opts.h_init);
         match self.opts.method {
             Method::Auto => self.run_auto(p, x, t0, t1, dt_out, observe),
-            _ => self.run_span(p, x, t0, t1, dt_out, &mut observe, &mut span),
+            _ => self.run_span(p, x, &mut observe, &mut span),
         }
     }
 
     /// One call of the loop of `self.opts.method` (not `Auto`) over `span`.
-    #[allow(clippy::too_many_arguments)]
     fn run_span<P: Problem>(
         &mut self,
         p: &mut P,
         x: &mut [f64],
-        t0: f64,
-        t1: f64,
-        dt_out: f64,
         observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
         span: &mut Span,
     ) -> Result<(), IntegrationError> {
         match self.opts.method.tableau() {
-            Some(tab) => self.run_explicit(tab, p, x, t0, t1, dt_out, observe, span),
-            None => self.run_w(p, x, t0, t1, dt_out, observe, span),
+            Some(tab) => self.run_explicit(tab, p, x, observe, span),
+            None => self.run_w(p, x, observe, span),
         }
     }
 
@@ -1771,15 +1767,15 @@ impl Ros2 {
                 method: Method::Ros2,
                 ..base
             };
-            let mut span = Span::whole(t0, t1, base.h_init);
-            let r = self.run_span(p, x, t0, t1, dt_out, &mut observe, &mut span);
+            let mut span = Span::whole(t0, t1, dt_out, base.h_init);
+            let r = self.run_span(p, x, &mut observe, &mut span);
             self.opts = Options {
                 method: Method::Auto,
                 ..base
             };
             return r;
         }
-        let mut span = Span::whole(t0, t1, base.h_init);
+        let mut span = Span::whole(t0, t1, dt_out, base.h_init);
         let mut h_of = [base.h_init; 2];
         let mut rate: [Option<f64>; 2] = [None, None];
         let (mut current, mut segment, mut t) = (0usize, 0usize, t0);
@@ -1800,7 +1796,8 @@ impl Ros2 {
             };
             span.h_start = h_of[m];
             let before = self.stats;
-            let r = self.run_span(p, x, t, tb, dt_out, &mut observe, &mut span);
+            (span.t0, span.t1) = (t, tb);
+            let r = self.run_span(p, x, &mut observe, &mut span);
             self.opts = base;
             r?;
             span.observe_start = false;
@@ -1840,17 +1837,14 @@ impl Ros2 {
         Ok(())
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn run_w<P: Problem>(
         &mut self,
         p: &mut P,
         x: &mut [f64],
-        t0: f64,
-        t1: f64,
-        dt_out: f64,
         mut observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
         span: &mut Span,
     ) -> Result<(), IntegrationError> {
+        let (t0, t1, dt_out) = (span.t0, span.t1, span.dt_out);
         let opts = self.opts;
         let (st, t_state) = (&mut self.stats, &mut self.t);
         let gamma = opts.method.gamma();
@@ -2143,20 +2137,16 @@ impl Ros2 {
     /// [`Method::Rk4`]) are all accepted; with an embedded pair and no fixed step the error control sets the step
     /// as for the W-methods (unfiltered: an explicit method has no W). A fixed-step run that diverges or throws a
     /// wheelset off the table fails with [`IntegrationError::ExplicitStep`], which names the step.
-    #[allow(clippy::too_many_arguments)]
     fn run_explicit<P: Problem>(
         &mut self,
         tab: &Tableau,
         p: &mut P,
         x: &mut [f64],
-        t0: f64,
-        t1: f64,
-        dt_out: f64,
         observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
         span: &mut Span,
     ) -> Result<(), IntegrationError> {
         let mut h_fixed = None;
-        let r = self.explicit_steps(tab, p, x, t0, t1, dt_out, observe, &mut h_fixed, span);
+        let r = self.explicit_steps(tab, p, x, observe, &mut h_fixed, span);
         match (r, h_fixed) {
             (Err(e), Some(h))
                 if matches!(
@@ -2175,19 +2165,16 @@ impl Ros2 {
     }
 
     /// [`Ros2::run_explicit`]'s steps; `h_fixed` receives the fixed step, when there is one.
-    #[allow(clippy::too_many_arguments)]
     fn explicit_steps<P: Problem>(
         &mut self,
         tab: &Tableau,
         p: &mut P,
         x: &mut [f64],
-        t0: f64,
-        t1: f64,
-        dt_out: f64,
         mut observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
         h_fixed: &mut Option<f64>,
         span: &mut Span,
     ) -> Result<(), IntegrationError> {
+        let (t0, t1, dt_out) = (span.t0, span.t1, span.dt_out);
         let opts = self.opts;
         let (st, t_state) = (&mut self.stats, &mut self.t);
         let n = p.dim();
@@ -2406,6 +2393,10 @@ impl Ros2 {
 /// whole integration; whether the call observes its start; the end of the outputs (the whole integration's t1, so
 /// that a step beyond a segment's end outputs what it covers); the step to start from, and the one to go on with.
 struct Span {
+    /// the call's interval and the outputs' interval
+    t0: f64,
+    t1: f64,
+    dt_out: f64,
     next_out: f64,
     observe_start: bool,
     out_end: f64,
@@ -2415,8 +2406,11 @@ struct Span {
 }
 
 impl Span {
-    fn whole(t0: f64, t1: f64, h: f64) -> Span {
+    fn whole(t0: f64, t1: f64, dt_out: f64, h: f64) -> Span {
         Span {
+            t0,
+            t1,
+            dt_out,
             next_out: t0,
             observe_start: true,
             out_end: t1,
