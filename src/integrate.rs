@@ -1711,10 +1711,12 @@ impl Ros2 {
         dt_out: f64,
         mut observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
     ) -> Result<(), IntegrationError> {
-        let mut span = Span::whole(t0, t1, dt_out, self.opts.h_init);
         match self.opts.method {
             Method::Auto => self.run_auto(p, x, t0, t1, dt_out, observe),
-            _ => self.run_span(p, x, &mut observe, &mut span),
+            _ => {
+                let mut span = Span::whole(t0, t1, dt_out, self.opts.h_init);
+                self.run_span(p, x, &mut observe, &mut span)
+            }
         }
     }
 
@@ -1755,26 +1757,13 @@ impl Ros2 {
         if self.opts.fixed_step.is_some() || self.opts.lock_modes {
             log::warn!("auto: the fixed step and the friction branches' locking are ignored");
         }
+        let caller = self.opts;
         let base = Options {
             fixed_step: None,
             lock_modes: false,
-            ..self.opts
+            ..caller
         };
         let methods = [Method::Ros2, Method::Bs32];
-        if t0.partial_cmp(&(t1 - 1e-12)) != Some(std::cmp::Ordering::Less) {
-            // nothing to step: ROS2 observes the start, as every method does
-            self.opts = Options {
-                method: Method::Ros2,
-                ..base
-            };
-            let mut span = Span::whole(t0, t1, dt_out, base.h_init);
-            let r = self.run_span(p, x, &mut observe, &mut span);
-            self.opts = Options {
-                method: Method::Auto,
-                ..base
-            };
-            return r;
-        }
         let mut span = Span::whole(t0, t1, dt_out, base.h_init);
         let mut h_of = [base.h_init; 2];
         let mut rate: [Option<f64>; 2] = [None, None];
@@ -1782,13 +1771,15 @@ impl Ros2 {
         // the segment after the first probes; a probe that does not take over doubles the interval to the next
         // one (up to AUTO_PROBE_MAX), a change of method sets it back to AUTO_PROBE_EVERY
         let (mut next_probe, mut interval) = (1usize, AUTO_PROBE_EVERY);
-        while t < t1 - 1e-12 && !span.stopped {
+        // the first segment always runs: it observes the start, also of a run with nothing to step
+        while segment == 0 || (t < t1 - 1e-12 && !span.stopped) {
             let probe = segment == next_probe;
             let m = if probe { 1 - current } else { current };
-            let tb = if t1 - t < 1.5 * AUTO_SEGMENT {
-                t1
-            } else {
+            // (an end that is not a number makes the segment's end too, so that nothing is stepped)
+            let tb = if t1 - t >= 1.5 * AUTO_SEGMENT {
                 t + AUTO_SEGMENT
+            } else {
+                t1
             };
             self.opts = Options {
                 method: methods[m],
@@ -1798,7 +1789,7 @@ impl Ros2 {
             let before = self.stats;
             (span.t0, span.t1) = (t, tb);
             let r = self.run_span(p, x, &mut observe, &mut span);
-            self.opts = base;
+            self.opts = caller;
             r?;
             span.observe_start = false;
             h_of[m] = span.h_end;
@@ -1844,7 +1835,7 @@ impl Ros2 {
         mut observe: impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
         span: &mut Span,
     ) -> Result<(), IntegrationError> {
-        let (t0, t1, dt_out) = (span.t0, span.t1, span.dt_out);
+        let (t0, t1) = (span.t0, span.t1);
         let opts = self.opts;
         let (st, t_state) = (&mut self.stats, &mut self.t);
         let gamma = opts.method.gamma();
@@ -1891,17 +1882,8 @@ impl Ros2 {
             (LockMode::Off, LockMode::Off)
         };
         // the first output, unless an earlier span observed it
-        if span.observe_start {
-            locked(p, record, |p| p.rhs_for_output(t, x, &mut f0))?;
-            st.rhs_evals += 1;
-            if observe(t, x, p).is_break() {
-                span.stopped = true;
-                return Ok(());
-            }
-            span.next_out += dt_out;
-        } else {
-            locked(p, record, |p| p.rhs(t, x, &mut f0))?;
-            st.rhs_evals += 1;
+        if !first_output(p, x, &mut f0, record, st, span, &mut observe)? {
+            return Ok(());
         }
         let mut fresh_f0 = true;
         let mut consecutive_rejects = 0usize;
@@ -2021,23 +2003,11 @@ impl Ros2 {
             let mut err = f64::INFINITY;
             let mut worst = 0usize;
             let mut ok_eval = r.is_ok();
-            // the error's scale of component i over the step
-            let err_scale = |i: usize| scale[i] + opts.rtol * x[i].abs().max(ynew[i].abs());
             if ok_eval {
                 // the embedded estimate filtered through W^-1 (Shampine 1982): stiff components that the L-stable
                 // method damps anyway do not cut the step
                 lu_ref.solve(&tmp, &mut f1);
-                let mut s2 = 0.0;
-                let mut wmax = 0.0;
-                for i in 0..n {
-                    let ratio = f1[i] / err_scale(i);
-                    s2 += ratio * ratio;
-                    if ratio.abs() > wmax {
-                        wmax = ratio.abs();
-                        worst = i;
-                    }
-                }
-                err = (s2 / n as f64).sqrt();
+                (err, worst) = error_norm(&f1, x, &ynew, &scale, opts.rtol);
                 if !err.is_finite() {
                     ok_eval = false;
                 }
@@ -2046,7 +2016,7 @@ impl Ros2 {
                 // the worst component's scaled estimate after the filter (in f1) and before it (in tmp): much
                 // larger before where the component is stiff at this step (h gamma |lambda| > 1, where the
                 // filtered estimate is O(h))
-                let sc = err_scale(worst);
+                let sc = scale[worst] + opts.rtol * x[worst].abs().max(ynew[worst].abs());
                 let (scaled, unfiltered) = if ok_eval {
                     (f1[worst] / sc, tmp[worst] / sc)
                 } else {
@@ -2064,22 +2034,13 @@ impl Ros2 {
                 None => ok_eval && err <= 1.0,
             };
             if accept {
-                // accepted: outputs inside the step
-                let mut stop = false;
-                while !stop
-                    && span.next_out <= t + hf + 1e-12
-                    && span.next_out <= span.out_end + 1e-12
-                {
-                    let to = span.next_out;
-                    let a = (to - t) / hf;
-                    for i in 0..n {
-                        xo[i] = x[i] + a * (ynew[i] - x[i]);
-                    }
-                    if p.rhs_for_output(to, &xo, &mut tmp).is_ok() {
-                        stop = observe(to, &xo, p).is_break();
-                    }
-                    span.next_out += dt_out;
-                }
+                // accepted: outputs inside the step, interpolated linearly
+                let stop =
+                    step_outputs(p, t, hf, span, &mut xo, &mut tmp, &mut observe, |a, xo| {
+                        for i in 0..n {
+                            xo[i] = x[i] + a * (ynew[i] - x[i]);
+                        }
+                    });
                 x.copy_from_slice(&ynew);
                 st.steps += 1;
                 t = time_after(t, hf, st, t0, t1, fixed);
@@ -2174,7 +2135,7 @@ impl Ros2 {
         h_fixed: &mut Option<f64>,
         span: &mut Span,
     ) -> Result<(), IntegrationError> {
-        let (t0, t1, dt_out) = (span.t0, span.t1, span.dt_out);
+        let (t0, t1) = (span.t0, span.t1);
         let opts = self.opts;
         let (st, t_state) = (&mut self.stats, &mut self.t);
         let n = p.dim();
@@ -2187,34 +2148,35 @@ impl Ros2 {
         let stages = tab.b.len();
         // without a step given, RK4's from the spectrum of the Jacobian at the start; a step given is checked
         // against it
-        let fixed_h = match (opts.fixed_step, tab.e) {
-            (Some(h), None) => {
+        let fixed_h = match tab.e {
+            Some(_) => opts.fixed_step,
+            None => {
                 let limit = rk4_limit_at(p, t0, x)?;
                 st.jac_evals += 1;
-                if h > limit {
-                    log::warn!(
-                        "rk4: the step {:.3} ms is beyond RK4's stability limit at the start, {:.3} ms (the \
-                         Jacobian's eigenvalues): the run may diverge, or stay bounded and be wrong",
-                        1e3 * h,
-                        1e3 * limit
-                    );
-                }
-                Some(h)
-            }
-            (Some(h), Some(_)) => Some(h),
-            (None, Some(_)) => None,
-            (None, None) => {
-                let limit = rk4_limit_at(p, t0, x)?;
-                st.jac_evals += 1;
-                let h = RK4_STEP.min(RK4_STABILITY_FRACTION * limit);
-                log::info!(
-                    "rk4: step {:.3} ms (the stability limit at the start {:.3} ms, times {RK4_STABILITY_FRACTION}; \
-                     at most {:.3} ms)",
-                    1e3 * h,
-                    1e3 * limit,
-                    1e3 * RK4_STEP
-                );
-                Some(h)
+                Some(match opts.fixed_step {
+                    Some(h) => {
+                        if h > limit {
+                            log::warn!(
+                                "rk4: the step {:.3} ms is beyond RK4's stability limit at the start, {:.3} ms \
+                                 (the Jacobian's eigenvalues): the run may diverge, or stay bounded and be wrong",
+                                1e3 * h,
+                                1e3 * limit
+                            );
+                        }
+                        h
+                    }
+                    None => {
+                        let h = RK4_STEP.min(RK4_STABILITY_FRACTION * limit);
+                        log::info!(
+                            "rk4: step {:.3} ms (the stability limit at the start {:.3} ms, times \
+                             {RK4_STABILITY_FRACTION}; at most {:.3} ms)",
+                            1e3 * h,
+                            1e3 * limit,
+                            1e3 * RK4_STEP
+                        );
+                        h
+                    }
+                })
             }
         };
         let fixed = fixed_h.map(|hf| fixed_grid(t0, t1, hf));
@@ -2231,17 +2193,8 @@ impl Ros2 {
         let scale: Vec<f64> = (0..n).map(|i| p.atol(i, &opts)).collect();
         let mut t = t0;
         let mut h = fixed.map_or(span.h_start, |(hf, _)| hf);
-        if span.observe_start {
-            p.rhs_for_output(t, x, &mut k[0])?;
-            st.rhs_evals += 1;
-            if observe(t, x, p).is_break() {
-                span.stopped = true;
-                return Ok(());
-            }
-            span.next_out += dt_out;
-        } else {
-            p.rhs(t, x, &mut k[0])?;
-            st.rhs_evals += 1;
+        if !first_output(p, x, &mut k[0], LockMode::Off, st, span, &mut observe)? {
+            return Ok(());
         }
         let trace = std::env::var_os("THREEPIECE_TRACE").is_some();
         let (mut err_prev, mut rejected_before) = (1.0f64, false);
@@ -2272,17 +2225,7 @@ impl Ros2 {
                 if let (Some(e), None) = (tab.e, fixed) {
                     tmp.fill(0.0);
                     combine_add(&mut tmp, h, e, &k);
-                    let mut s2 = 0.0;
-                    let mut wmax = 0.0;
-                    for i in 0..n {
-                        let ratio = tmp[i] / (scale[i] + opts.rtol * x[i].abs().max(ynew[i].abs()));
-                        s2 += ratio * ratio;
-                        if ratio.abs() > wmax {
-                            wmax = ratio.abs();
-                            worst = i;
-                        }
-                    }
-                    err = (s2 / n as f64).sqrt();
+                    (err, worst) = error_norm(&tmp, x, &ynew, &scale, opts.rtol);
                 }
             }
             if trace {
@@ -2309,14 +2252,10 @@ impl Ros2 {
                     p.rhs(t + h, &ynew, &mut f_end)?;
                     st.rhs_evals += 1;
                 }
-                let mut stop = false;
-                while !stop
-                    && span.next_out <= t + h + 1e-12
-                    && span.next_out <= span.out_end + 1e-12
-                {
-                    let to = span.next_out;
-                    // cubic Hermite between (x, k[0]) and (ynew, f_end)
-                    let th = ((to - t) / h).clamp(0.0, 1.0);
+                // the outputs inside the step: the cubic Hermite between (x, k[0]) and (ynew, f_end)
+                let (f_start, f_stop) = (&k[0], &f_end);
+                let stop = step_outputs(p, t, h, span, &mut xo, &mut tmp, &mut observe, |a, xo| {
+                    let th = a.clamp(0.0, 1.0);
                     let (t2, t3) = (th * th, th * th * th);
                     let (h00, h10, h01, h11) = (
                         2.0 * t3 - 3.0 * t2 + 1.0,
@@ -2325,13 +2264,10 @@ impl Ros2 {
                         t3 - t2,
                     );
                     for i in 0..n {
-                        xo[i] = h00 * x[i] + h10 * h * k[0][i] + h01 * ynew[i] + h11 * h * f_end[i];
+                        xo[i] =
+                            h00 * x[i] + h10 * h * f_start[i] + h01 * ynew[i] + h11 * h * f_stop[i];
                     }
-                    if p.rhs_for_output(to, &xo, &mut tmp).is_ok() {
-                        stop = observe(to, &xo, p).is_break();
-                    }
-                    span.next_out += dt_out;
-                }
+                });
                 x.copy_from_slice(&ynew);
                 std::mem::swap(&mut k[0], &mut f_end);
                 st.steps += 1;
@@ -2497,6 +2433,74 @@ fn time_after(t: f64, h: f64, st: &Stats, t0: f64, t1: f64, fixed: Option<(f64, 
         Some((hf, _)) => t0 + st.steps as f64 * hf,
         None => t + h,
     }
+}
+
+/// The error estimate `est` of a step from `x` to `ynew` in the norm of the error control: the root mean square of
+/// each component over its scale `atol_i + rtol max(|x_i|, |ynew_i|)`, and the component with the largest ratio.
+fn error_norm(est: &[f64], x: &[f64], ynew: &[f64], atol: &[f64], rtol: f64) -> (f64, usize) {
+    let (mut s2, mut wmax, mut worst) = (0.0, 0.0, 0usize);
+    for i in 0..est.len() {
+        let ratio = est[i] / (atol[i] + rtol * x[i].abs().max(ynew[i].abs()));
+        s2 += ratio * ratio;
+        if ratio.abs() > wmax {
+            wmax = ratio.abs();
+            worst = i;
+        }
+    }
+    ((s2 / est.len() as f64).sqrt(), worst)
+}
+
+/// A loop's start: F at the span's start `(span.t0, x)` into `f0`, with the friction branches in `mode`, and the
+/// first output where the span observes its start (after `Problem::rhs_for_output`). False where the observer
+/// ended the integration.
+fn first_output<P: Problem>(
+    p: &mut P,
+    x: &[f64],
+    f0: &mut [f64],
+    mode: LockMode,
+    st: &mut Stats,
+    span: &mut Span,
+    observe: &mut impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
+) -> Result<bool, IntegrationError> {
+    let t = span.t0;
+    st.rhs_evals += 1;
+    if !span.observe_start {
+        locked(p, mode, |p| p.rhs(t, x, f0))?;
+        return Ok(true);
+    }
+    locked(p, mode, |p| p.rhs_for_output(t, x, f0))?;
+    if observe(t, x, p).is_break() {
+        span.stopped = true;
+        return Ok(false);
+    }
+    span.next_out += span.dt_out;
+    Ok(true)
+}
+
+/// The outputs inside an accepted step from `t` of `h`: at each output time the state `interpolate` gives (from
+/// the fraction of the step) into `xo`, after `Problem::rhs_for_output` (into `tmp`). True where the observer
+/// asked to end the integration.
+#[allow(clippy::too_many_arguments)]
+fn step_outputs<P: Problem>(
+    p: &mut P,
+    t: f64,
+    h: f64,
+    span: &mut Span,
+    xo: &mut [f64],
+    tmp: &mut [f64],
+    observe: &mut impl FnMut(f64, &[f64], &P) -> ControlFlow<()>,
+    interpolate: impl Fn(f64, &mut [f64]),
+) -> bool {
+    let mut stop = false;
+    while !stop && span.next_out <= t + h + 1e-12 && span.next_out <= span.out_end + 1e-12 {
+        let to = span.next_out;
+        interpolate((to - t) / h, xo);
+        if p.rhs_for_output(to, xo, tmp).is_ok() {
+            stop = observe(to, xo, p).is_break();
+        }
+        span.next_out += span.dt_out;
+    }
+    stop
 }
 
 /// The first component of the state `x` at `t` that is not finite, as the error.

@@ -1095,4 +1095,12 @@ fn auto_keeps_the_output_times_and_the_accuracy() {
         "stopped at {}",
         r.time()
     );
+    // a run with nothing to step observes its start, once, as every method does
+    let mut starts = Vec::new();
+    let mut z = vec![1.0, 0.0];
+    Ros2::new(opts)
+        .integrate(&mut osc(), &mut z, 0.5, 0.5, dt, |t, _, _| starts.push(t))
+        .unwrap();
+    assert_eq!(starts, vec![0.5]);
+    assert_eq!(z, vec![1.0, 0.0]);
 }
