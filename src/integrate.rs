@@ -2069,21 +2069,10 @@ impl Ros2 {
                 if consecutive_rejects >= 2 {
                     jac_age = usize::MAX;
                 }
-                let fac = if err.is_finite() {
-                    (0.9 * err.powf(expo)).clamp(0.1, 0.5)
-                } else {
-                    0.25
-                };
-                h = hf * fac;
+                h = hf * rejected_factor(err, expo);
                 if h < opts.h_min || fixed.is_some() {
-                    let value = if ok_eval { err } else { f64::NAN };
                     r?;
-                    return Err(IntegrationError::StepSizeTooSmall {
-                        t,
-                        h,
-                        worst: p.component_name(worst),
-                        value,
-                    });
+                    return Err(step_too_small(p, t, h, worst, ok_eval, err));
                 }
             }
         }
@@ -2301,21 +2290,11 @@ impl Ros2 {
                 // would leave the PI controller's smoothing alone at the stability limit) was measured: case 4.2's
                 // 1 km in the same time (34.0 against 34.1 times real time), and case 4.1's wheel-load peak further
                 // off (49 kN against 34 kN from ROS2 at rtol 1e-4; docs/performance.md)
-                let fac = if err.is_finite() && r.is_ok() {
-                    (0.9 * err.powf(expo)).clamp(0.1, 0.5)
-                } else {
-                    0.25
-                };
-                h *= fac;
+                h *= rejected_factor(if r.is_ok() { err } else { f64::INFINITY }, expo);
                 if h < opts.h_min {
-                    let value = if r.is_ok() { err } else { f64::NAN };
+                    let ok = r.is_ok();
                     r?;
-                    return Err(IntegrationError::StepSizeTooSmall {
-                        t,
-                        h,
-                        worst: p.component_name(worst),
-                        value,
-                    });
+                    return Err(step_too_small(p, t, h, worst, ok, err));
                 }
             }
         }
@@ -2501,6 +2480,34 @@ fn step_outputs<P: Problem>(
         span.next_out += span.dt_out;
     }
     stop
+}
+
+/// The factor by which a rejected step shrinks: what the error `err` asks (with the controller's exponent), at
+/// least halved and by at most ten; a quarter where the step gave no error (a failed evaluation).
+fn rejected_factor(err: f64, expo: f64) -> f64 {
+    if err.is_finite() {
+        (0.9 * err.powf(expo)).clamp(0.1, 0.5)
+    } else {
+        0.25
+    }
+}
+
+/// The failure of a step below its floor at `t`: the step `h`, the component with the largest error and that
+/// error (not a number where the step could not be evaluated, `evaluated` false).
+fn step_too_small<P: Problem>(
+    p: &P,
+    t: f64,
+    h: f64,
+    worst: usize,
+    evaluated: bool,
+    err: f64,
+) -> IntegrationError {
+    IntegrationError::StepSizeTooSmall {
+        t,
+        h,
+        worst: p.component_name(worst),
+        value: if evaluated { err } else { f64::NAN },
+    }
 }
 
 /// The first component of the state `x` at `t` that is not finite, as the error.
