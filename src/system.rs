@@ -1121,7 +1121,7 @@ impl System {
         } else {
             (tab.right.angle, ys.right_angle)
         };
-        let (sin_d, cos_d) = angle.0.sin_cos();
+        let (sin_d, cos_d) = libm::sincos(angle.0);
         let approach = at.dz + sgn * b0 * at.droll;
         let pen = -approach * cos_d;
         // the penetration's rate, on which the contact damping acts: the normal approach of wheel and rail.
@@ -1584,7 +1584,7 @@ impl System {
                     let lin =
                         linear_eval(l.wedge_stuck[k], &fr.wedge.law, l.wedge_sliding_damping[k]);
                     fr.wedge
-                        .eval_with(&fr.wedge.trig(), front, xi, xd, st, false, |_, _, _, _| lin)
+                        .eval_with(&fr.wedge.trig(), front, xi, xd, st, false, &|_, _, _, _| lin)
                 }
                 None => fr.wedge.eval(front, xi, xd, st),
             };
@@ -1612,7 +1612,7 @@ impl System {
             let ev = match (&self.linear, &fr.bowl.law) {
                 (Some(l), Some(law)) => {
                     let lin = linear_eval(l.bowl_stuck[k], law, l.bowl_sliding_damping[k]);
-                    fr.bowl.eval_with(psi, rate, n, z, |_, _, _, _| lin)
+                    fr.bowl.eval_with(psi, rate, n, z, &|_, _, _, _| lin)
                 }
                 _ => fr.bowl.eval(psi, rate, n, z),
             };
@@ -1642,7 +1642,7 @@ impl System {
                         law,
                         l.side_bearer_sliding_damping[k],
                     );
-                    fr.side_bearer.eval_with(xi, xd, z, |_, _, _, _| lin)
+                    fr.side_bearer.eval_with(xi, xd, z, &|_, _, _, _| lin)
                 }
                 _ => fr.side_bearer.eval(xi, xd, z),
             };

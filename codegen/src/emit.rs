@@ -64,8 +64,11 @@ fn op_expr(op: Op, a: &Ident, b: Option<&Ident>) -> TokenStream {
         Op::Sqrt => quote!(#a.sqrt()),
         Op::Sq => quote!(#a * #a),
         Op::Twice => quote!(#a + #a),
-        Op::Sin => quote!(#a.sin()),
-        Op::Cos => quote!(#a.cos()),
+        // libm (the Rust port of musl's) rather than the platform's: glibc's sin, cos and sincos save, set and
+        // restore the rounding mode on every call, which took 70 % of their time in the wagon's right-hand side
+        // (perf, docs/performance.md); both are within 1 ulp
+        Op::Sin => quote!(::libm::sin(#a)),
+        Op::Cos => quote!(::libm::cos(#a)),
         Op::Tan => quote!(#a.tan()),
         Op::Asin => quote!(#a.asin()),
         Op::Acos => quote!(#a.acos()),
@@ -293,6 +296,31 @@ pub fn emit_function(f: &Function, chunk_size: usize) -> Result<Emitted, EmitErr
         .map(|n| quote!(#n))
         .collect();
 
+    // a sine and a cosine of the same value in one chunk: one `libm::sincos` at the first of the two, which
+    // defines both (the second statement then only stores its value if a later chunk needs it)
+    let mut sincos_at: std::collections::HashMap<usize, (usize, usize)> = Default::default();
+    let mut sincos_done = vec![false; n_ids];
+    {
+        let mut first: std::collections::HashMap<(usize, bool), usize> = Default::default();
+        for (pos, s) in stmts.iter().enumerate() {
+            if let Kind::Op(op @ (Op::Sin | Op::Cos), a) = &s.kind {
+                let is_sin = *op == Op::Sin;
+                if let Some(&other) = first.get(&(a[0], !is_sin)) {
+                    if chunk_of(other) == chunk_of(pos) && !sincos_at.contains_key(&other) {
+                        let (sin_id, cos_id) = if is_sin {
+                            (s.id, stmts[other].id)
+                        } else {
+                            (stmts[other].id, s.id)
+                        };
+                        sincos_at.insert(other, (sin_id, cos_id));
+                        sincos_done[s.id] = true;
+                        continue;
+                    }
+                }
+                first.entry((a[0], is_sin)).or_insert(pos);
+            }
+        }
+    }
     let mut chunk_fns = Vec::new();
     let mut chunk_calls = Vec::new();
     for (c, chunk_imports) in imports.iter().enumerate().take(n_chunks) {
@@ -304,9 +332,15 @@ pub fn emit_function(f: &Function, chunk_size: usize) -> Result<Emitted, EmitErr
         }
         let lo = c * chunk_size;
         let hi = ((c + 1) * chunk_size).min(stmts.len());
-        for s in &stmts[lo..hi] {
+        for (pos, s) in stmts.iter().enumerate().take(hi).skip(lo) {
             let id = v(s.id);
             match &s.kind {
+                Kind::Op(_, a) if sincos_at.contains_key(&pos) => {
+                    let (si, ci) = sincos_at[&pos];
+                    let (x, vs, vc) = (v(a[0]), v(si), v(ci));
+                    body.push(quote!(let (#vs, #vc): (f64, f64) = ::libm::sincos(#x);));
+                }
+                Kind::Op(..) if sincos_done[s.id] => {}
                 Kind::Const(x) => {
                     let t = float_tokens(*x);
                     body.push(quote!(let #id: f64 = #t;));

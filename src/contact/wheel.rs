@@ -108,7 +108,7 @@ impl WheelContact {
             Side::Left => t.left.angle.0,
             Side::Right => t.right.angle.0,
         };
-        self.eval_at_with(inp, t, angle.sin_cos())
+        self.eval_at_with(inp, t, libm::sincos(angle))
     }
 
     /// As [`WheelContact::eval_at`], with the sine and cosine of the table's contact angle on this side given (the

@@ -45,10 +45,7 @@ impl Bowl {
     /// friction circle).
     #[inline]
     pub fn eval(&self, psi: f64, psi_rate: f64, n: f64, z: Vec2) -> BowlEval {
-        self.eval_with(psi, psi_rate, n, z, |d, v, z, n| match &self.law {
-            Some(l) => l.eval(d, v, z, n),
-            None => super::FrictionEval::zero(Mode::Stick),
-        })
+        self.eval_with(psi, psi_rate, n, z, &super::OptionalLaw(&self.law))
     }
 
     /// As [`Bowl::eval`] with the law given as a trait object, not inlined (the integrator's discontinuity locking,
@@ -73,10 +70,10 @@ impl Bowl {
         psi_rate: f64,
         n: f64,
         z: Vec2,
-        law: impl Fn(Vec2, Vec2, Vec2, f64) -> super::FrictionEval,
+        law: &(impl super::LawAt + ?Sized),
     ) -> BowlEval {
         let r = self.radius;
-        let fr = law(Vec2::new(r * psi, 0.0), Vec2::new(r * psi_rate, 0.0), z, n);
+        let fr = law.law_at(Vec2::new(r * psi, 0.0), Vec2::new(r * psi_rate, 0.0), z, n);
         let mut jac = ElementJac::<1, 2, 2>::zeros();
         jac.f_d[(0, 0)] = r * r * fr.df_dd[(0, 0)];
         jac.f_d[(0, 1)] = r * fr.df_dn[0];
@@ -138,10 +135,7 @@ impl SideBearer {
     /// `x` = (dx, dy, dz, spring load), `xd` their rates, `z` the top face's slider.
     #[inline]
     pub fn eval(&self, x: [f64; 4], xd: [f64; 4], z: Vec2) -> SideBearerEval {
-        self.eval_with(x, xd, z, |d, v, z, n| match &self.law {
-            Some(l) => l.eval(d, v, z, n),
-            None => super::FrictionEval::zero(Mode::Stick),
-        })
+        self.eval_with(x, xd, z, &super::OptionalLaw(&self.law))
     }
 
     /// As [`SideBearer::eval`] with the law given as a trait object, not inlined (the integrator's discontinuity
@@ -163,7 +157,7 @@ impl SideBearer {
         x: [f64; 4],
         xd: [f64; 4],
         z: Vec2,
-        law: impl Fn(Vec2, Vec2, Vec2, f64) -> super::FrictionEval,
+        law: &(impl super::LawAt + ?Sized),
     ) -> SideBearerEval {
         let mut jac = ElementJac::<3, 4, 2>::zeros();
         let (mut fz, mut dfz_dz) = (0.0, 0.0);
@@ -176,7 +170,7 @@ impl SideBearer {
         // dN/d(x): the spring load (input 3) and the gapped stop (input 2)
         let n = x[3].max(0.0) + fz;
         let dn = [0.0, 0.0, dfz_dz, if x[3] > 0.0 { 1.0 } else { 0.0 }];
-        let fr = law(Vec2::new(x[0], x[1]), Vec2::new(xd[0], xd[1]), z, n);
+        let fr = law.law_at(Vec2::new(x[0], x[1]), Vec2::new(xd[0], xd[1]), z, n);
         jac.f_d[(2, 2)] = dfz_dz;
         for a in 0..2 {
             for b in 0..2 {

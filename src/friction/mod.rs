@@ -65,6 +65,7 @@ pub struct FrictionEval {
 }
 
 impl FrictionEval {
+    #[inline(always)]
     pub(crate) fn zero(mode: Mode) -> Self {
         FrictionEval {
             force: Vec2::zeros(),
@@ -96,6 +97,7 @@ pub struct ElementJac<const NF: usize, const NI: usize, const NS: usize> {
 }
 
 impl<const NF: usize, const NI: usize, const NS: usize> ElementJac<NF, NI, NS> {
+    #[inline(always)]
     pub fn zeros() -> Self {
         ElementJac {
             f_d: nalgebra::SMatrix::zeros(),
@@ -179,6 +181,44 @@ impl FrictionLaw {
             FrictionLaw::Vampire(x) => (x.mu, x.mu),
             FrictionLaw::Kolsch(x) => (x.mu_static, x.mu_static),
         }
+    }
+}
+
+/// A friction law as an element's evaluation takes it: the law itself, or a closure (the linearisation's element,
+/// the integrator's lock). A trait with an always-inlined method, not a closure: the right-hand side's copy of an
+/// element then has the law inlined, and leaves out the derivatives it does not use. Through a closure the law
+/// was a call of its own that returned all its derivatives (9 calls per right-hand side for the wedges, 6 for the
+/// bowls and side bearers, docs/performance.md thirteenth session).
+pub trait LawAt {
+    /// The law's evaluation at relative displacement `d`, velocity `v`, internal state `z` and normal force `n`.
+    fn law_at(&self, d: Vec2, v: Vec2, z: Vec2, n: f64) -> FrictionEval;
+}
+
+impl LawAt for FrictionLaw {
+    #[inline(always)]
+    fn law_at(&self, d: Vec2, v: Vec2, z: Vec2, n: f64) -> FrictionEval {
+        self.eval(d, v, z, n)
+    }
+}
+
+/// An element whose friction may be off (`None`: stuck at no force, as the bowls and side bearers without a law).
+#[derive(Debug, Clone, Copy)]
+pub struct OptionalLaw<'a>(pub &'a Option<FrictionLaw>);
+
+impl LawAt for OptionalLaw<'_> {
+    #[inline(always)]
+    fn law_at(&self, d: Vec2, v: Vec2, z: Vec2, n: f64) -> FrictionEval {
+        match self.0 {
+            Some(l) => l.eval(d, v, z, n),
+            None => FrictionEval::zero(Mode::Stick),
+        }
+    }
+}
+
+impl<F: Fn(Vec2, Vec2, Vec2, f64) -> FrictionEval + ?Sized> LawAt for F {
+    #[inline(always)]
+    fn law_at(&self, d: Vec2, v: Vec2, z: Vec2, n: f64) -> FrictionEval {
+        self(d, v, z, n)
     }
 }
 

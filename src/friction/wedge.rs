@@ -46,7 +46,7 @@
 //! (the massless wedge passes every force on), with `f = (s n_inner, s n_outer, f_y, f_z)` on the element rows
 //! (`dx_inner`, `dx_outer`, `dy`, `dz`).
 
-use super::{ElementJac, FrictionEval, FrictionLaw, Vec2};
+use super::{ElementJac, FrictionEval, FrictionLaw, LawAt, Vec2};
 
 /// How the column normal force is found.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -166,9 +166,7 @@ impl Wedge {
         xd: [f64; 4],
         s: [f64; 3],
     ) -> WedgeEval {
-        self.eval_with(trig, front, x, xd, s, true, |d, v, z, n| {
-            self.law.eval(d, v, z, n)
-        })
+        self.eval_with(trig, front, x, xd, s, true, &self.law)
     }
 
     /// As [`Wedge::eval_trig`] with the column-face law given as a trait object, not inlined (the integrator's
@@ -198,7 +196,7 @@ impl Wedge {
         xd: [f64; 4],
         s: [f64; 3],
         slope_free: bool,
-        column_law: impl Fn(Vec2, Vec2, Vec2, f64) -> FrictionEval,
+        column_law: &(impl LawAt + ?Sized),
     ) -> WedgeEval {
         let sg = if front { 1.0 } else { -1.0 };
         let mut jac = ElementJac::<4, 4, 3>::zeros();
@@ -233,7 +231,12 @@ impl Wedge {
         let z = Vec2::new(s[0], s[1]);
         // the column face's law at slope travel rate w (the wedge's vertical velocity against the column is
         // dz_dot + w)
-        let law_at = |w: f64| column_law(d_c, Vec2::new(xd[2], xd[3] + w), z, n_tot);
+        // (a macro, not a closure: inlined at each use, so the right-hand side's copy drops the unused derivatives)
+        macro_rules! law_at {
+            ($w:expr) => {
+                column_law.law_at(d_c, Vec2::new(xd[2], xd[3] + $w), z, n_tot)
+            };
+        }
         let f_s = self.spring_force_at(ta) - self.spring_rate * u;
         // slope friction and normal force on the wedge, with the column's vertical friction force on it (-f_z)
         let slope_forces = |fz: f64| {
@@ -253,7 +256,7 @@ impl Wedge {
         };
         let eta = self.slope_stiffness_at(ta, sa, ca) * self.slope_relaxation_time;
         let mut w = 0.0;
-        let mut fr = law_at(0.0);
+        let mut fr = law_at!(0.0);
         let e0 = excess(fr.force[1]);
         let mut mode = SlopeMode::Holding;
         if slope && slope_free && e0 != 0.0 {
@@ -261,7 +264,7 @@ impl Wedge {
             // wedge's motion), g(0) = e0 / eta and g(-e0 / eta) has the other sign: regula falsi (Illinois)
             let g = |w: f64, fz: f64| w + excess(fz) / eta;
             let (mut a, mut b) = (0.0, -e0 / eta);
-            let (mut ga, mut gb) = (e0 / eta, g(b, law_at(b).force[1]));
+            let (mut ga, mut gb) = (e0 / eta, g(b, law_at!(b).force[1]));
             if gb == 0.0 {
                 w = b;
             } else {
@@ -269,7 +272,7 @@ impl Wedge {
                 w = b;
                 for _ in 0..60 {
                     w = (a * gb - b * ga) / (gb - ga);
-                    let gw = g(w, law_at(w).force[1]);
+                    let gw = g(w, law_at!(w).force[1]);
                     if gw == 0.0 || (b - a).abs() <= 1e-12 * (a.abs() + b.abs()) + 1e-15 {
                         break;
                     }
@@ -290,7 +293,7 @@ impl Wedge {
                     }
                 }
             }
-            fr = law_at(w);
+            fr = law_at!(w);
             mode = if e0 > 0.0 {
                 SlopeMode::Down
             } else {
