@@ -2372,45 +2372,15 @@ fn combine(y: &mut [f64], x: &[f64], h: f64, a: &[f64], k: &[Vec<f64>]) {
     combine_add(y, h, a, k);
 }
 
-/// `y += h sum_j a_j k_j` (the zero coefficients skipped), in one pass over the components: each component adds
-/// its terms in the order j = 0, 1, ..., the roundings of adding one vector at a time, with a third of the loads
-/// and stores (the explicit methods' stages took 4 % of a bs32 run's instructions vector by vector).
+/// `y += h sum_j a_j k_j`, one vector at a time (the zero coefficients skipped).
 fn combine_add(y: &mut [f64], h: f64, a: &[f64], k: &[Vec<f64>]) {
-    let mut c = [0.0; 4];
-    let mut v: [&[f64]; 4] = [&[]; 4];
-    let mut m = 0;
     for (&aj, kj) in a.iter().zip(k) {
         if aj != 0.0 {
-            if m == 4 {
-                // four terms at a time, in order
-                fused_add(y, c, v);
-                m = 0;
+            let c = h * aj;
+            for (yi, &ki) in y.iter_mut().zip(kj) {
+                *yi += c * ki;
             }
-            c[m] = h * aj;
-            v[m] = kj;
-            m += 1;
         }
-    }
-    match m {
-        0 => {}
-        1 => fused_add(y, [c[0]], [v[0]]),
-        2 => fused_add(y, [c[0], c[1]], [v[0], v[1]]),
-        3 => fused_add(y, [c[0], c[1], c[2]], [v[0], v[1], v[2]]),
-        _ => fused_add(y, c, v),
-    }
-}
-
-/// `y_i += c_0 k_0i + c_1 k_1i + ...`, added left to right.
-#[inline(always)]
-fn fused_add<const N: usize>(y: &mut [f64], c: [f64; N], k: [&[f64]; N]) {
-    let n = y.len();
-    let k = k.map(|kj| &kj[..n]);
-    for i in 0..n {
-        let mut s = y[i];
-        for j in 0..N {
-            s += c[j] * k[j][i];
-        }
-        y[i] = s;
     }
 }
 
