@@ -242,6 +242,9 @@ struct Workspace {
     kin_at: Option<KinematicsInputs>,
     /// the friction laws' branches for the integrator's discontinuity locking
     lock: ModeLock,
+    /// the wedge angle's functions at the angle they were taken for (a sine, cosine and tangent of glibc took
+    /// about 1 % of a right-hand side)
+    wedge_trig: Option<(f64, crate::friction::WedgeTrig)>,
 }
 
 /// The friction elements whose branches [`ModeLock`] holds: the 8 adapters, the 8 wedges' column faces, the 2
@@ -717,6 +720,7 @@ impl System {
                 contact_valid: false,
                 kin_at: None,
                 lock: ModeLock::default(),
+                wedge_trig: None,
             },
             observed: Observed::default(),
         };
@@ -1391,7 +1395,14 @@ impl System {
                 o.adapter_stop[k] = st.hit[0] || st.hit[1];
             }
         }
-        let trig = fr.wedge.trig();
+        let trig = match self.ws.wedge_trig {
+            Some((angle, t)) if angle == fr.wedge.angle => t,
+            _ => {
+                let t = fr.wedge.trig();
+                self.ws.wedge_trig = Some((fr.wedge.angle, t));
+                t
+            }
+        };
         for k in 0..8 {
             let wd = self.model.layout.wedges[k];
             let zc = Z_WEDGE + 3 * k;
@@ -1584,7 +1595,9 @@ impl System {
                     let lin =
                         linear_eval(l.wedge_stuck[k], &fr.wedge.law, l.wedge_sliding_damping[k]);
                     fr.wedge
-                        .eval_with(&fr.wedge.trig(), front, xi, xd, st, false, &|_, _, _, _| lin)
+                        .eval_with(&fr.wedge.trig(), front, xi, xd, st, false, &|_, _, _, _| {
+                            lin
+                        })
                 }
                 None => fr.wedge.eval(front, xi, xd, st),
             };
