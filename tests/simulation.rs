@@ -1079,6 +1079,18 @@ fn largest_difference(a: &History, b: &History, col: &str) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The number of samples of column `col` and how many of them differ by more than `bound` between `a` and `b`.
+fn samples_beyond(a: &History, b: &History, col: &str, bound: f64) -> (usize, usize) {
+    let (x, y) = (a.column(col).unwrap(), b.column(col).unwrap());
+    assert_eq!(x.len(), y.len(), "{col}: histories of different lengths");
+    let beyond = x
+        .iter()
+        .zip(&y)
+        .filter(|(p, q)| (*p - *q).abs() > bound)
+        .count();
+    (x.len(), beyond)
+}
+
 /// The range (largest less smallest value) of column `col`.
 fn range_of(h: &History, col: &str) -> f64 {
     let y = h.column(col).unwrap();
@@ -1108,7 +1120,8 @@ fn locked_branches_change_nothing_without_a_switch() {
 /// effect at the end of the step it falls in, so the switch times carry an error of up to a step, which shrinks with
 /// the tolerance; the error estimate does not see it. Checked: locked at rtol 1e-5 against unlocked at 1e-4 (which
 /// is within 1.8 um of unlocked 1e-5 in the leading wheelset's lateral displacement), and the default tolerance
-/// locked against the same reference within the bounds of `default_tolerance_agrees_with_a_100_times_tighter_one`.
+/// locked against the same reference within the bounds of `default_tolerance_agrees_with_a_100_times_tighter_one`
+/// but for isolated samples at the adapters' switches (below).
 #[test]
 fn locked_branches_converge_to_the_unlocked_solution() {
     let sc = Scenario::load("4.1").unwrap();
@@ -1159,10 +1172,28 @@ fn locked_branches_converge_to_the_unlocked_solution() {
         );
         eprintln!("{col}: range {r:.3e}, locked 1e-5 {dt:.3e}, locked 1e-3 {dd:.3e}");
         assert!(dt <= 0.03 * r, "{col}: locked at 1e-5 {dt:e} of {r:e}");
-        assert!(dd <= 0.15 * r, "{col}: locked at 1e-3 {dd:e} of {r:e}");
+        // At the default tolerance, all but isolated samples within the default's 15 %, and every one within half
+        // the range. A sample at a near-threshold event can take the other branch (a brief slip where the
+        // reference stays stuck): measured 30 % of the range in one sample of adapter 1R's lateral force at rtol
+        // 1e-3, and in 1-3 samples at 8e-4, 1.1e-3 and 1.2e-3 (the unlocked ROS2 alike at 9e-4 and 1.2e-3, 23 %
+        // and 18 %); which tolerance shows one moves with the round-off (docs/performance.md, thirteenth session).
+        let (n, beyond) = samples_beyond(&default, &reference, col, 0.15 * r);
+        assert!(
+            beyond <= n / 100,
+            "{col}: locked at 1e-3 {beyond} of {n} samples beyond 15 % of {r:e}"
+        );
+        assert!(dd <= 0.5 * r, "{col}: locked at 1e-3 {dd:e} of {r:e}");
     }
-    // the adapters' stick fractions (0.98-0.99 here): the same samples stuck at 1e-5, within a point at 1e-3
-    for (name, h, points) in [("locked 1e-5", &tight, 0.0), ("locked 1e-3", &default, 1.0)] {
+    // the adapters' stick fractions (0.98-0.99 here): within one sample at 1e-5, within a point at 1e-3. One
+    // sample, not none: where an adapter is held at the threshold's sliding mode (src/friction/xia.rs) its branch
+    // alternates from step to step, and a sample there is stuck or slipping by chance. Measured: the reference
+    // (unlocked, 1e-4) and the unlocked run at 1e-5 differ in one sample of adapter 3L, the locked run at 1e-5 and
+    // the reference in one sample each of 1L, 3L and 4L (twice), at 2.3-2.9 s (thirteenth session)
+    let one_sample = 100.0 / reference.column("t_s").unwrap().len() as f64;
+    for (name, h, points) in [
+        ("locked 1e-5", &tight, one_sample),
+        ("locked 1e-3", &default, 1.0),
+    ] {
         for k in ["1L", "1R", "2L", "2R", "3L", "3R", "4L", "4R"] {
             let col = format!("adapter_{k}_state");
             let stuck = |h: &History| {
