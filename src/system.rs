@@ -1396,7 +1396,7 @@ impl System {
             }
         }
         let trig = match self.ws.wedge_trig {
-            Some((angle, t)) if angle == fr.wedge.angle => t,
+            Some((angle, t)) if angle.to_bits() == fr.wedge.angle.to_bits() => t,
             _ => {
                 let t = fr.wedge.trig();
                 self.ws.wedge_trig = Some((fr.wedge.angle, t));

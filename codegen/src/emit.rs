@@ -575,6 +575,51 @@ mod tests {
         assert!(!e.contains("signum") && e.contains("else { a }"), "{e}");
     }
 
+    /// A sine and a cosine of one value in one chunk become one `libm::sincos`; a second sine of it, and a cosine
+    /// in a later chunk, stay single calls (the later chunk imports the value, not the pair).
+    #[test]
+    fn sine_and_cosine_pair_within_a_chunk() {
+        let op = |op: Op, out: usize, a: usize, b: usize| Instr::Op {
+            op,
+            out,
+            args: vec![a, b],
+        };
+        let ins = vec![
+            Instr::Input {
+                out: 0,
+                input: 0,
+                nz: 0,
+            },
+            op(Op::Sin, 1, 0, 0),
+            op(Op::Cos, 2, 0, 0),
+            op(Op::Sin, 3, 0, 0),
+            // chunk 1
+            op(Op::Cos, 4, 0, 0),
+            op(Op::Add, 5, 1, 2),
+            op(Op::Add, 6, 5, 3),
+            op(Op::Add, 7, 6, 4),
+            Instr::Output {
+                output: 0,
+                nz: 0,
+                arg: 7,
+            },
+        ];
+        let em = emit_function(&func(ins), 4).unwrap();
+        let code = em.tokens.to_string().replace(' ', "");
+        let count = |pat: &str| code.matches(pat).count();
+        assert_eq!(count("::libm::sincos(v0)"), 1, "{code}");
+        assert_eq!(
+            count("let(v1,v2):(f64,f64)=::libm::sincos(v0);"),
+            1,
+            "{code}"
+        );
+        assert_eq!(count("::libm::sin(v0)"), 1, "the second sine: {code}");
+        assert_eq!(count("::libm::cos(v0)"), 1, "the cosine in chunk 1: {code}");
+        // the pair's values that chunk 1 needs go through the work array, each stored once
+        assert_eq!(em.n_chunks, 3);
+        assert_eq!(count("=v1;") + count("=v2;") + count("=v3;"), 3, "{code}");
+    }
+
     #[test]
     fn chunks_pass_values_through_work() {
         let mut ins = vec![Instr::Input {
