@@ -8,4 +8,4 @@ pub const FUNCTIONS: [&str; 1] = ["ops"];
 pub const MODEL: &str = "opcheck";
 pub const MODEL_SOURCES_SHA256: &str = "c4cf60a82fa70f66997db77ca1464fecab62803ef98ac6fb8e327e006a210069";
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
-pub const GENERATOR_FINGERPRINT: &str = "a834fba2b771f034";
+pub const GENERATOR_FINGERPRINT: &str = "f547a4fe96e18f29";

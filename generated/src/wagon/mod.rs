@@ -895,4 +895,4 @@ pub mod element {
     pub const WHEELS: [usize; 8] = [72, 79, 86, 93, 100, 107, 114, 121];
 }
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
-pub const GENERATOR_FINGERPRINT: &str = "a834fba2b771f034";
+pub const GENERATOR_FINGERPRINT: &str = "f547a4fe96e18f29";

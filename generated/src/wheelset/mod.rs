@@ -108,4 +108,4 @@ pub mod param {
     pub const CREEP_F22: usize = 8;
 }
 /// Fingerprint (FNV-1a 64) of the generator's sources that emitted this model.
-pub const GENERATOR_FINGERPRINT: &str = "a834fba2b771f034";
+pub const GENERATOR_FINGERPRINT: &str = "f547a4fe96e18f29";
