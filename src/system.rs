@@ -242,9 +242,6 @@ struct Workspace {
     kin_at: Option<KinematicsInputs>,
     /// the friction laws' branches for the integrator's discontinuity locking
     lock: ModeLock,
-    /// the wedge angle's functions at the angle they were taken for (a sine, cosine and tangent of glibc took
-    /// about 1 % of a right-hand side)
-    wedge_trig: Option<(f64, crate::friction::WedgeTrig)>,
 }
 
 /// The friction elements whose branches [`ModeLock`] holds: the 8 adapters, the 8 wedges' column faces, the 2
@@ -720,7 +717,6 @@ impl System {
                 contact_valid: false,
                 kin_at: None,
                 lock: ModeLock::default(),
-                wedge_trig: None,
             },
             observed: Observed::default(),
         };
@@ -1395,14 +1391,7 @@ impl System {
                 o.adapter_stop[k] = st.hit[0] || st.hit[1];
             }
         }
-        let trig = match self.ws.wedge_trig {
-            Some((angle, t)) if angle.to_bits() == fr.wedge.angle.to_bits() => t,
-            _ => {
-                let t = fr.wedge.trig();
-                self.ws.wedge_trig = Some((fr.wedge.angle, t));
-                t
-            }
-        };
+        let trig = fr.wedge.trig();
         for k in 0..8 {
             let wd = self.model.layout.wedges[k];
             let zc = Z_WEDGE + 3 * k;

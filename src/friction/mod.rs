@@ -22,7 +22,7 @@ mod xia;
 pub use bearing::{Bowl, BowlEval, SideBearer, SideBearerEval, SideBearerKind};
 pub use clearance::{Clearance, ClearanceEval};
 pub use kolsch::Kolsch;
-pub use wedge::{SlopeMode, Wedge, WedgeEval, WedgeNormal, WedgeTrig};
+pub use wedge::{SlopeMode, Wedge, WedgeEval, WedgeNormal};
 pub use xia::{Vampire, Xia};
 
 use crate::params::ParamError;
