@@ -1936,7 +1936,7 @@ impl Ros2 {
             st.rhs_evals += p.time_derivative(t, x, &f0, hf, &mut ft)?;
             // the stages: `ynew`, and the error estimate into `tmp` (before its filter)
             let r = match opts.method {
-                Method::Ros2 | Method::Auto => {
+                Method::Ros2 => {
                     for i in 0..n {
                         tmp[i] = f0[i] + gamma * hf * ft[i];
                     }
@@ -1996,8 +1996,10 @@ impl Ros2 {
                     }
                     r
                 }
-                Method::Rk4 | Method::Bs32 => {
-                    unreachable!("the explicit methods run in run_explicit")
+                Method::Rk4 | Method::Bs32 | Method::Auto => {
+                    unreachable!(
+                        "the explicit methods run in run_explicit, auto's segments as ros2 or bs32"
+                    )
                 }
             };
             let mut err = f64::INFINITY;
@@ -2016,7 +2018,7 @@ impl Ros2 {
                 // the worst component's scaled estimate after the filter (in f1) and before it (in tmp): much
                 // larger before where the component is stiff at this step (h gamma |lambda| > 1, where the
                 // filtered estimate is O(h))
-                let sc = scale[worst] + opts.rtol * x[worst].abs().max(ynew[worst].abs());
+                let sc = error_scale(scale[worst], opts.rtol, x[worst], ynew[worst]);
                 let (scaled, unfiltered) = if ok_eval {
                     (f1[worst] / sc, tmp[worst] / sc)
                 } else {
@@ -2419,7 +2421,7 @@ fn time_after(t: f64, h: f64, st: &Stats, t0: f64, t1: f64, fixed: Option<(f64, 
 fn error_norm(est: &[f64], x: &[f64], ynew: &[f64], atol: &[f64], rtol: f64) -> (f64, usize) {
     let (mut s2, mut wmax, mut worst) = (0.0, 0.0, 0usize);
     for i in 0..est.len() {
-        let ratio = est[i] / (atol[i] + rtol * x[i].abs().max(ynew[i].abs()));
+        let ratio = est[i] / error_scale(atol[i], rtol, x[i], ynew[i]);
         s2 += ratio * ratio;
         if ratio.abs() > wmax {
             wmax = ratio.abs();
@@ -2427,6 +2429,12 @@ fn error_norm(est: &[f64], x: &[f64], ynew: &[f64], atol: &[f64], rtol: f64) -> 
         }
     }
     ((s2 / est.len() as f64).sqrt(), worst)
+}
+
+/// One component's scale in the error norm: `atol + rtol max(|x|, |y|)` over a step from `x` to `y`.
+#[inline(always)]
+fn error_scale(atol: f64, rtol: f64, x: f64, y: f64) -> f64 {
+    atol + rtol * x.abs().max(y.abs())
 }
 
 /// A loop's start: F at the span's start `(span.t0, x)` into `f0`, with the friction branches in `mode`, and the
