@@ -1,12 +1,13 @@
 //! Real-time factor of case 4.2 (1 km at 20 m/s, 50 s simulated), one core: `cargo bench --bench realtime`.
 //!
 //! Prints the median over 3 runs of the wall time and the real-time factor (simulated / wall time), with the
-//! integrator's counts, and the accuracy against runs at 10 times (first 200 m) and 100 times (first 40 m)
+//! integrator's counts, and the accuracy against ROS2 runs at 10 times (first 200 m) and 100 times (first 40 m)
 //! tighter tolerances (largest differences of the leading wheelset's lateral displacement, an adapter force and a
-//! wheel load); each also with the friction branches locked over a step (`Options::lock_modes`, the lines named
-//! `..._locked`; its runs interleaved with the default's, its accuracy against the same unlocked tight runs), and
-//! with the explicit Bogacki-Shampine 3(2) pair at the default tolerance (`Method::Bs32`, the lines named
-//! `..._bs32`, likewise) and `auto`, the two in turns (`..._auto`). Baseline in the same
+//! wheel load), for the default integrator (`Method::Auto`, ROS2 and bs32 in turns; the lines without a suffix,
+//! printed again as `..._auto`), ROS2 alone (`..._ros2`, the default before the fourteenth session), ROS2 with the
+//! friction branches locked over a step (`Options::lock_modes`, `..._locked`) and the explicit Bogacki-Shampine
+//! 3(2) pair (`Method::Bs32`, `..._bs32`), all at the default tolerance, their runs interleaved and their accuracy
+//! against the same tight runs. Baseline in the same
 //! run: the cost of one right-hand side evaluation and of one Jacobian, so that machines can be compared.
 
 use std::time::Instant;
@@ -110,31 +111,33 @@ fn main() {
             "factorisation_after_new_jacobian_us,pattern,{tw:.3},whole_matrix,{tp:.3},ratio,{ratio:.3}"
         );
     }
+    // the default integrator (auto since the fourteenth session: ROS2 and bs32 in turns, each segment with the
+    // cheaper), and ROS2 alone, the default before
     let opts = Options::default();
-    // the friction branches locked over a step (`Options::lock_modes`, an option), interleaved with the default
+    let ros2 = Options {
+        method: Method::Ros2,
+        ..opts
+    };
+    // the friction branches locked over a step (`Options::lock_modes`, an option of the W-methods), interleaved
+    // with the others
     let locked = Options {
         lock_modes: true,
-        ..opts
+        ..ros2
     };
     // the explicit Bogacki-Shampine pair at the default tolerance
     let bs32 = Options {
         method: Method::Bs32,
         ..opts
     };
-    // ROS2 and bs32 in turns, each segment with the cheaper
-    let auto = Options {
-        method: Method::Auto,
-        ..opts
-    };
-    let (mut walls, mut walls_locked, mut walls_bs32, mut walls_auto) =
+    let (mut walls, mut walls_ros2, mut walls_locked, mut walls_bs32) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut last, mut last_locked, mut last_bs32, mut last_auto) = (None, None, None, None);
+    let (mut last, mut last_ros2, mut last_locked, mut last_bs32) = (None, None, None, None);
     for _ in 0..3 {
         for (o, w, l) in [
             (&opts, &mut walls, &mut last),
+            (&ros2, &mut walls_ros2, &mut last_ros2),
             (&locked, &mut walls_locked, &mut last_locked),
             (&bs32, &mut walls_bs32, &mut last_bs32),
-            (&auto, &mut walls_auto, &mut last_auto),
         ] {
             let (_, s) = run_variant(&sc, pair, &table, sc.distance, o, None)
                 .map_err(|e| e.2)
@@ -144,11 +147,13 @@ fn main() {
         }
     }
     let simulated = sc.distance / sc.speed;
+    // (`_auto`: the default's lines again, under the name they had while ROS2 was the default)
     for (name, w, s) in [
-        ("", walls, last),
+        ("", walls.clone(), last.clone()),
+        ("_ros2", walls_ros2, last_ros2),
         ("_locked", walls_locked, last_locked),
         ("_bs32", walls_bs32, last_bs32),
-        ("_auto", walls_auto, last_auto),
+        ("_auto", walls, last),
     ] {
         let s = s.unwrap();
         let wall = median(w);
@@ -162,7 +167,8 @@ fn main() {
     // accuracy: the default tolerance against 10x tighter over 200 m and 100x tighter over the first 40 m (the
     // 100x run costs about 400,000 steps per simulated second)
     for (factor, d) in [(10.0, 200.0), (100.0, 40.0)] {
-        let mut tight = opts.tighter(factor);
+        // the reference: ROS2, the W-method, at the tighter tolerance
+        let mut tight = ros2.tighter(factor);
         tight.max_steps = 50_000_000;
         let (b, sb) = run_variant(&sc, pair, &table, d, &tight, None)
             .map_err(|e| e.2)
@@ -170,9 +176,10 @@ fn main() {
         // the default and the locked branches, each against the same (unlocked) tight run
         for (name, o) in [
             ("", &opts),
+            ("_ros2", &ros2),
             ("_locked", &locked),
             ("_bs32", &bs32),
-            ("_auto", &auto),
+            ("_auto", &opts),
         ] {
             let (a, _) = run_variant(&sc, pair, &table, d, o, None)
                 .map_err(|e| e.2)
@@ -218,14 +225,15 @@ fn main() {
     // cross-level wave from 20 m to 108 m), default against 10 times tighter
     let sc1 = Scenario::load("4.1").unwrap();
     let pair1 = sc1.adapter_pairs[1];
-    let (b, _) = run_variant(&sc1, pair1, &table, 120.0, &opts.tighter(10.0), None)
+    let (b, _) = run_variant(&sc1, pair1, &table, 120.0, &ros2.tighter(10.0), None)
         .map_err(|e| e.2)
         .unwrap();
     for (name, o) in [
         ("", &opts),
+        ("_ros2", &ros2),
         ("_locked", &locked),
         ("_bs32", &bs32),
-        ("_auto", &auto),
+        ("_auto", &opts),
     ] {
         let (a, _) = run_variant(&sc1, pair1, &table, 120.0, o, None)
             .map_err(|e| e.2)

@@ -84,8 +84,8 @@ pub enum LockMode {
 /// methods (no Jacobian between steps, no linear solve).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Method {
-    /// ROS2 (Verwer et al. 1999): 2 stages, order 2, embedded order 1, L-stable
-    #[default]
+    /// ROS2 (Verwer et al. 1999): 2 stages, order 2, embedded order 1, L-stable; the default where the friction
+    /// branches are locked ([`Method::default_for`])
     Ros2,
     /// ROS34PW2 (Rang & Angermann 2005, BIT Numer. Math. 45, Table 4.3 of the method's coefficients): 4 stages,
     /// order 3 for any W, embedded order 2, L-stable and stiffly accurate; 3 new right-hand sides and 5 solves a
@@ -105,7 +105,10 @@ pub enum Method {
     Bs32,
     /// ROS2 and bs32 in turns, each segment of the run with the one that costs less (measured by a count of the
     /// work, [`auto_cost`], so that results are reproducible): bs32 where the motion holds ROS2's step (irregular
-    /// track, hunting), ROS2 where its step can grow (quiet track, low speed). See `Ros2::run_auto`.
+    /// track, hunting), ROS2 where its step can grow (quiet track, low speed). See `Ros2::run_auto`. The default
+    /// (fourteenth session, docs/performance.md): case 4.2 2.4 times faster than ROS2 and nearer a converged run,
+    /// within a fifth of the faster of the two elsewhere.
+    #[default]
     Auto,
 }
 
@@ -254,6 +257,16 @@ impl Method {
         }
     }
 
+    /// The default integrator: [`Method::Auto`], or [`Method::Ros2`] where the friction laws' branches are locked
+    /// over a step ([`Options::lock_modes`]), which only the W-methods can do.
+    pub fn default_for(lock_modes: bool) -> Method {
+        if lock_modes {
+            Method::Ros2
+        } else {
+            Method::Auto
+        }
+    }
+
     /// True where the method can lock the friction laws' branches over a step ([`Options::lock_modes`]): the
     /// W-methods. An explicit method evaluates each stage's own branches (and `Auto` runs one).
     pub fn takes_locking(self) -> bool {
@@ -396,7 +409,7 @@ impl Default for Options {
             jac_age_max: 20,
             max_steps: 5_000_000,
             fixed_step: None,
-            method: Method::Ros2,
+            method: Method::default_for(false),
             lock_modes: false,
         }
     }

@@ -26,7 +26,8 @@
 //! [integrator]
 //! rtol = 1e-3
 //! lock_modes = false            # the friction laws' branches locked over a step (see `integrate::Options`)
-//! method = "ros2"               # ros2 | ros34pw2 | rk4 | bs32 | auto (`integrate::Method`; `run --integrator` overrides)
+//! method = "auto"               # ros2 | ros34pw2 | rk4 | bs32 | auto (`integrate::Method`; `run --integrator` overrides;
+//!                               # default auto, or ros2 with lock_modes = true)
 //! [contact]                     # the contact table (default: S1002 on the benchmark UIC60 1:40, 1435 mm)
 //! gauge_mm = 1067.0; flange_back_mm = 992.0; rail = "uic60"   # or "uic60_true"
 //! rail_inclination_1_in = 40.0  # a further tilt of the rail profile
@@ -126,8 +127,9 @@ pub struct Scenario {
     /// ([`crate::integrate::Options::lock_modes`]); false by default
     pub lock_modes: bool,
     /// `[integrator] method`: the integrator of `run` and of the nonlinear critical-speed search
-    /// ([`crate::integrate::Method`]); ROS2 by default
-    pub method: crate::integrate::Method,
+    /// ([`crate::integrate::Method`]); None where the file names none, for the default that [`Scenario::method`]
+    /// gives (auto, or ros2 with `lock_modes`)
+    pub method: Option<crate::integrate::Method>,
     /// speeds at which `run` simulates every pair (m/s); the first is `speed`
     pub speeds: Vec<f64>,
     pub stability: StabilitySettings,
@@ -397,6 +399,14 @@ impl Source {
 }
 
 impl Scenario {
+    /// The integrator of `run` and of the nonlinear critical-speed search: the one `[integrator] method` (or the
+    /// command line) names, else the default for the scenario's locking ([`crate::integrate::Method::default_for`]:
+    /// auto, or ros2 where the friction branches are locked, which only the W-methods do).
+    pub fn method(&self) -> crate::integrate::Method {
+        self.method
+            .unwrap_or(crate::integrate::Method::default_for(self.lock_modes))
+    }
+
     /// A built-in case by name, or a scenario file.
     pub fn load(name_or_file: &str) -> Result<Scenario, ScenarioError> {
         let src = Source::find(name_or_file, Path::new(""))?;
@@ -858,16 +868,17 @@ impl Check<'_> {
             .as_ref()
             .and_then(|it| it.lock_modes)
             .unwrap_or(false);
-        let method = match raw.integrator.as_ref().and_then(|it| it.method.as_deref()) {
-            None => crate::integrate::Method::default(),
-            Some(m) => m.parse().map_err(|_| ScenarioError::Choice {
-                file: file.to_path_buf(),
-                field: "integrator.method".into(),
-                value: m.to_string(),
-                expected: "ros2, ros34pw2, rk4, bs32 or auto".into(),
-            })?,
-        };
-        if !method.takes_locking() && lock_modes {
+        let method: Option<crate::integrate::Method> =
+            match raw.integrator.as_ref().and_then(|it| it.method.as_deref()) {
+                None => None,
+                Some(m) => Some(m.parse().map_err(|_| ScenarioError::Choice {
+                    file: file.to_path_buf(),
+                    field: "integrator.method".into(),
+                    value: m.to_string(),
+                    expected: "ros2, ros34pw2, rk4, bs32 or auto".into(),
+                })?),
+            };
+        if let Some(method) = method.filter(|m| !m.takes_locking() && lock_modes) {
             return Err(ScenarioError::Choice {
                 file: file.to_path_buf(),
                 field: "integrator.method".into(),

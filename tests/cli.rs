@@ -349,7 +349,7 @@ fn a_locked_ramp_down_warns() {
 /// `run --lock-modes`, the scenario's `[integrator] lock_modes = true` and `--no-lock-modes` choose the
 /// integration: locked by the flag or by the scenario gives the same steps, and `--no-lock-modes` on the locked
 /// scenario gives the unlocked run's (case 4.4's first 30 m, its first pair at 23 m/s; `summary.json`'s step
-/// counts).
+/// counts). The default integrator follows: auto unlocked, ros2 where the branches are locked (a W-method's option).
 #[test]
 fn lock_modes_from_the_flag_or_the_scenario() {
     let d = tmp("lock");
@@ -357,7 +357,7 @@ fn lock_modes_from_the_flag_or_the_scenario() {
         env!("CARGO_MANIFEST_DIR"),
         "/docs/results/case_4.4_locked.toml"
     );
-    let steps = |name: &str, case: &str, flags: &[&str]| -> (u64, u64) {
+    let steps = |name: &str, case: &str, flags: &[&str]| -> (u64, u64, String) {
         let out = d.join(name);
         succeeded(
             bin()
@@ -374,6 +374,7 @@ fn lock_modes_from_the_flag_or_the_scenario() {
         (
             s["steps"].as_u64().unwrap(),
             s["rejected_steps"].as_u64().unwrap(),
+            s["integrator"].as_str().unwrap().to_string(),
         )
     };
     let unlocked = steps("u", "4.4", &[]);
@@ -382,6 +383,11 @@ fn lock_modes_from_the_flag_or_the_scenario() {
     let file_off = steps("o", locked_file, &["--no-lock-modes"]);
     assert_eq!(by_flag, by_file);
     assert_eq!(file_off, unlocked);
+    assert_eq!(unlocked.2, "auto", "the default integrator");
+    assert_eq!(
+        by_flag.2, "ros2",
+        "the default integrator with the branches locked"
+    );
     assert_ne!(
         by_flag, unlocked,
         "locking changed nothing in 30 m with switches"

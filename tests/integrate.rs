@@ -668,6 +668,7 @@ impl Problem for FailsAfter {
 fn statistics_survive_a_failure() {
     let opts = Options {
         fixed_step: Some(0.01),
+        method: Method::Ros2,
         ..Options::default()
     };
     let mut ros2 = Ros2::new(opts);
@@ -701,7 +702,10 @@ fn the_reduced_solver_equals_a_dense_lu_on_the_wagon() {
     let table = scenario_table(&sc).unwrap();
     let (mut sys, mut x) = System::new(system_config(&sc, sc.adapter_pairs[0], &table)).unwrap();
     // a state with the friction elements loaded and moving: 0.3 s into the irregular track
-    let mut ros2 = Ros2::new(Options::default());
+    let mut ros2 = Ros2::new(Options {
+        method: Method::Ros2,
+        ..Options::default()
+    });
     ros2.integrate(&mut sys, &mut x, 0.0, 0.3, 0.1, |_, _, _| {})
         .unwrap();
     let mut jac = DMatrix::zeros(N_X, N_X);

@@ -57,14 +57,17 @@ fn evaluations_do_not_allocate() {
 /// allocate nothing.
 #[test]
 fn right_hand_side_jacobian_and_steps_do_not_allocate() {
-    use threepiece::integrate::{Options, Problem, Ros2};
+    use threepiece::integrate::{Method, Options, Problem, Ros2};
     use threepiece::simulate::{scenario_table, system_config};
     use threepiece::system::N_X;
     let sc = threepiece::scenario::Scenario::load("4.2").unwrap();
     let table = scenario_table(&sc).unwrap();
     let (mut sys, x0) =
         threepiece::system::System::new(system_config(&sc, sc.adapter_pairs[0], &table)).unwrap();
-    let mut ros2 = Ros2::new(Options::default());
+    let mut ros2 = Ros2::new(Options {
+        method: Method::Ros2,
+        ..Options::default()
+    });
     // warm up: every buffer at its working size
     let mut x = x0.clone();
     ros2.integrate(&mut sys, &mut x, 0.0, 0.3, 10.0, |_, _, _| {})
@@ -97,14 +100,21 @@ fn right_hand_side_jacobian_and_steps_do_not_allocate() {
         );
     }
     // over `span` with an output every `dt_out`: the allocations, the steps and the outputs
+    let count_with =
+        |sys: &mut threepiece::system::System, span: f64, dt_out: f64, method: Method| {
+            let mut x = x.clone();
+            let mut r = Ros2::new(Options {
+                method,
+                ..Options::default()
+            });
+            let mut outputs = 0usize;
+            let before = allocs();
+            r.integrate(sys, &mut x, 0.3, 0.3 + span, dt_out, |_, _, _| outputs += 1)
+                .unwrap();
+            (allocs() - before, r.stats().steps, outputs)
+        };
     let count = |sys: &mut threepiece::system::System, span: f64, dt_out: f64| {
-        let mut x = x.clone();
-        let mut r = Ros2::new(Options::default());
-        let mut outputs = 0usize;
-        let before = allocs();
-        r.integrate(sys, &mut x, 0.3, 0.3 + span, dt_out, |_, _, _| outputs += 1)
-            .unwrap();
-        (allocs() - before, r.stats().steps, outputs)
+        count_with(sys, span, dt_out, Method::Ros2)
     };
     let (short, n_short, _) = count(&mut sys, 0.02, 10.0);
     let (long, n_long, _) = count(&mut sys, 0.2, 10.0);
@@ -119,5 +129,13 @@ fn right_hand_side_jacobian_and_steps_do_not_allocate() {
     assert_eq!(
         with_outputs, long,
         "allocations: {long} over {n_long} steps without outputs, {with_outputs} over {n_out} with {outputs}"
+    );
+    // the explicit bs32 (which auto, the default, runs in turns with ROS2) likewise
+    let (short, n_short, _) = count_with(&mut sys, 0.02, 10.0, Method::Bs32);
+    let (long, n_long, _) = count_with(&mut sys, 0.2, 1e-3, Method::Bs32);
+    assert!(n_long > n_short + 100, "bs32: {n_short} and {n_long} steps");
+    assert_eq!(
+        long, short,
+        "bs32 allocations: {short} over {n_short} steps, {long} over {n_long} with outputs"
     );
 }

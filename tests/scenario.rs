@@ -53,7 +53,10 @@ fn digest(text: &str) -> String {
 /// checks the values against the cosine sums). Rewritten again for every case in the eighth session: the scenario
 /// gained `lock_modes` (`[integrator] lock_modes`, false when not given); every other field is unchanged. And in the
 /// twelfth: it gained `method` (`[integrator] method`, ROS2 when not given), checked the same way (the files equal
-/// the old ones with `, method: Ros2` taken out, apart from the digest).
+/// the old ones with `, method: Ros2` taken out, apart from the digest). And in the fourteenth: `method` became an
+/// option (`None` when not given, for the default that `Scenario::method` gives, auto since then); the files whose
+/// text shows the field equal the old ones with `method: None` for `method: Ros2` and `Some(..)` taken off, the
+/// others differ in their digest alone.
 #[test]
 fn shipped_scenarios_parse_as_before() {
     let write = std::env::var_os("SCENARIO_DEBUG_WRITE").is_some();
@@ -124,6 +127,33 @@ fn the_base_scenario_is_valid() {
     let sc = parse(BASE).unwrap();
     assert_eq!(sc.adapter_pairs, vec![(0.4, 0.3)]);
     assert_eq!(sc.stability.v_max, 34.0);
+}
+
+/// The integrator a scenario runs with: the one `[integrator] method` names, else auto, or ros2 where the friction
+/// branches are locked (`lock_modes`, which only the W-methods take).
+#[test]
+fn the_default_integrator_follows_the_locking() {
+    use threepiece::integrate::Method;
+    let sc = parse(BASE).unwrap();
+    assert_eq!((sc.method, sc.method()), (None, Method::Auto));
+    let locked = parse(&edit("rtol = 1e-3", "rtol = 1e-3\nlock_modes = true")).unwrap();
+    assert_eq!(locked.method(), Method::Ros2);
+    let named = parse(&edit("rtol = 1e-3", "rtol = 1e-3\nmethod = \"bs32\"")).unwrap();
+    assert_eq!(named.method(), Method::Bs32);
+    let both = parse(&edit(
+        "rtol = 1e-3",
+        "rtol = 1e-3\nmethod = \"ros34pw2\"\nlock_modes = true",
+    ))
+    .unwrap();
+    assert_eq!(both.method(), Method::Ros34pw2);
+    let (_, msg) = refused(&edit(
+        "rtol = 1e-3",
+        "rtol = 1e-3\nmethod = \"auto\"\nlock_modes = true",
+    ));
+    assert!(
+        msg.contains("integrator.method") && msg.contains("W-method"),
+        "{msg}"
+    );
 }
 
 /// The error of a bad text: its variant's name (as Debug prints it) and its message, which names the file.

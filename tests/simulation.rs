@@ -2,7 +2,7 @@
 //! mirror symmetry, integration accuracy against a 100 times tighter tolerance, and every built-in case end to end.
 
 use std::process::Command;
-use threepiece::integrate::Options;
+use threepiece::integrate::{Method, Options};
 use threepiece::scenario::Scenario;
 use threepiece::simulate::{self, History};
 use threepiece::track::{Section, Track};
@@ -1007,7 +1007,13 @@ fn a_yaw_table_is_the_plain_table_at_zero_yaw() {
     let err = c.table_at(0.0, 5e-3).unwrap_err().to_string();
     assert!(err.contains("yaw") && err.contains("mrad"), "{err}");
     let go = |sc: &Scenario, t: &threepiece::contact::table::ContactTable| {
-        simulate::run_variant(sc, sc.adapter_pairs[0], t, 10.0, &Options::default(), None)
+        // ROS2: with auto, the default, the two runs' round-off differences grew to 0.08 N in an adapter's force
+        // over the 10 m (measured when auto became the default), beyond this test's 1e-9 of 1 kN
+        let ros2 = Options {
+            method: Method::Ros2,
+            ..Options::default()
+        };
+        simulate::run_variant(sc, sc.adapter_pairs[0], t, 10.0, &ros2, None)
             .map_err(|e| e.2)
             .unwrap()
             .0
@@ -1104,7 +1110,11 @@ fn range_of(h: &History, col: &str) -> f64 {
 #[test]
 fn locked_branches_change_nothing_without_a_switch() {
     let sc = scenario("case = \"still\"\nspeed_m_s = 20.0\ndistance_m = 20.0\n");
-    let unlocked = Options::default();
+    // ROS2: locking is an option of the W-methods (auto, the default, ignores it)
+    let unlocked = Options {
+        method: Method::Ros2,
+        ..Options::default()
+    };
     let locked = Options {
         lock_modes: true,
         ..unlocked
@@ -1132,7 +1142,11 @@ fn locked_branches_converge_to_the_unlocked_solution() {
             .map_err(|e| e.2)
             .unwrap()
     };
-    let unlocked = Options::default();
+    // ROS2: locking is an option of the W-methods (auto, the default, ignores it)
+    let unlocked = Options {
+        method: Method::Ros2,
+        ..Options::default()
+    };
     let locked = Options {
         lock_modes: true,
         ..unlocked

@@ -205,7 +205,12 @@ impl WagonLinear {
         let avg_from = dist - 40.0;
         let mut acc = vec![0.0; N_X];
         let mut n = 0usize;
-        let opts = crate::integrate::Options::default();
+        // ROS2, the W-method, whose step grows on this quiet track (and which settled the linear results before auto
+        // became the default)
+        let opts = crate::integrate::Options {
+            method: crate::integrate::Method::Ros2,
+            ..Default::default()
+        };
         crate::integrate::integrate(
             &mut sys,
             &mut x,

@@ -50,7 +50,7 @@ impl NonlinearReport {
 pub fn options(sc: &Scenario) -> Options {
     Options {
         lock_modes: sc.lock_modes,
-        method: sc.method,
+        method: sc.method(),
         ..Options::default().with_rtol(sc.rtol)
     }
 }
@@ -59,7 +59,7 @@ pub fn options(sc: &Scenario) -> Options {
 /// start, and a search's runs (hunting, flange contact, and a ramp's falling speed, where the creep's damping grows
 /// as 1/V) change it; the error-controlled ones follow the motion.
 pub fn check_searchable(sc: &Scenario) -> Result<(), StudyError> {
-    if sc.method == crate::integrate::Method::Rk4 {
+    if sc.method() == crate::integrate::Method::Rk4 {
         return Err(StudyError::Argument {
             name: "integrator.method",
             value: format!("rk4 (case {})", sc.case),
@@ -186,7 +186,7 @@ pub fn critical_speed(
         stability: st,
         rtol: sc.rtol,
         lock_modes: sc.lock_modes,
-        integrator: sc.method.name(),
+        integrator: sc.method().name(),
         reduction_percent,
         variants: (pairs.len() > 1).then_some(pairs),
     })

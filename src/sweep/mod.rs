@@ -917,9 +917,10 @@ fn inputs_hash(sc: &Scenario) -> String {
     } else {
         text
     };
-    // likewise the integrator, when it is not the default ROS2
-    let text = if sc.method != crate::integrate::Method::Ros2 {
-        format!("{text}|method={}", sc.method.name())
+    // likewise the integrator, when it is not ROS2 (the default before the fourteenth session: a record made with
+    // it then has no integrator in its hash, so that records made today with another integrator are not reused)
+    let text = if sc.method() != crate::integrate::Method::Ros2 {
+        format!("{text}|method={}", sc.method().name())
     } else {
         text
     };

@@ -212,13 +212,13 @@ pub struct RunArgs {
     pub energy_norm: bool,
     #[command(flatten)]
     pub lock: LockArgs,
-    /// the integrator: the Rosenbrock W-methods `ros2` (2 stages, order 2, error control; the default) or
-    /// `ros34pw2` (4 stages, order 3), or the explicit `bs32` (Bogacki-Shampine 3(2), error control; 2.5 times as
-    /// fast as ros2 on case 4.2, its differences from a converged run of the same order, slower on quiet track and
-    /// at low speed: docs/performance.md) or `rk4` (classical Runge-Kutta, order 4, fixed steps of --step-ms and
-    /// no error control: it misses case 4.1's wheel-load peaks), or `auto` (ros2 and bs32 in turns, each 0.25 s
-    /// segment with the one that costs less by a count of the work). Default: the scenario's `[integrator]
-    /// method`, ros2
+    /// the integrator: `auto` (the default: ros2 and bs32 in turns, each 0.25 s segment with the one that costs
+    /// less by a count of the work; 2.4 times as fast as ros2 on case 4.2), the Rosenbrock W-methods `ros2` (2
+    /// stages, order 2, error control; the default with --lock-modes) or `ros34pw2` (4 stages, order 3), or the
+    /// explicit `bs32` (Bogacki-Shampine 3(2), error control; 2.5 times as fast as ros2 on case 4.2, slower on
+    /// quiet track and at low speed: docs/performance.md) or `rk4` (classical Runge-Kutta, order 4, fixed steps of
+    /// --step-ms and no error control: it misses case 4.1's wheel-load peaks). Default: the scenario's
+    /// `[integrator] method`, else auto (ros2 where the friction branches are locked)
     #[arg(long)]
     pub integrator: Option<threepiece::integrate::Method>,
     /// the fixed step (ms) of an explicit integrator: rk4's (by default 0.75 of the stability limit that the
@@ -357,8 +357,8 @@ pub struct CriticalArgs {
     #[arg(long)]
     pub rtol: Option<f64>,
     /// nonlinear: the runs' integrator (`ros2`, `ros34pw2`, `bs32` or `auto`, as `run --integrator`; rk4 is
-    /// refused for a search; default the scenario's `[integrator] method`, ros2). `auto` searches case 4.4 in 0.55
-    /// of ROS2's time
+    /// refused for a search; default the scenario's `[integrator] method`, else auto, or ros2 where the friction
+    /// branches are locked). `auto` searches case 4.4 in 0.8 of ROS2's time
     #[arg(long)]
     pub integrator: Option<threepiece::integrate::Method>,
     /// linear only: the critical speed in a curve (a steady curving state at every speed tried)

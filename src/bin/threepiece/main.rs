@@ -244,9 +244,9 @@ fn critical_speed(a: &CriticalArgs) -> Result<()> {
             "--integrator {}: the integrator applies to --method nonlinear (the linear method integrates nothing)",
             m.name()
         );
-        sc.method = m;
+        sc.method = Some(m);
     }
-    no_lock_with_explicit(sc.method, sc.lock_modes)?;
+    no_lock_with_explicit(sc.method(), sc.lock_modes)?;
     if let Some(rtol) = a.rtol {
         anyhow::ensure!(
             a.method == Method::Nonlinear,
@@ -327,7 +327,7 @@ fn parameter_study(a: &StudyArgs) -> Result<()> {
     let pairs = parse_pairs(&a.pairs)?;
     let mut base = Scenario::load(&a.case)?;
     base.lock_modes = a.lock.apply(base.lock_modes);
-    no_lock_with_explicit(base.method, base.lock_modes)?;
+    no_lock_with_explicit(base.method(), base.lock_modes)?;
     let vehicles: Vec<String> = a
         .vehicles
         .split(',')
@@ -420,8 +420,12 @@ fn run_case(a: &RunArgs) -> Result<()> {
         opts.jac_age_max = a;
     }
     opts.energy_norm = a.energy_norm;
-    opts.method = a.integrator.unwrap_or(sc.method);
     opts.lock_modes = a.lock.apply(sc.lock_modes);
+    // the default integrator for the locking the command line asks for (ros2 where it locks, else auto)
+    opts.method = a
+        .integrator
+        .or(sc.method)
+        .unwrap_or(threepiece::integrate::Method::default_for(opts.lock_modes));
     explicit_options(a, &mut opts)?;
     let settings = study::run::RunSettings {
         distance_m: distance,
