@@ -51,7 +51,10 @@ pub struct Options {
     /// `(t1 - t0) / ceil((t1 - t0) / fixed_step)`, every step is accepted, and the integration ends at t1 exactly.
     /// `None`: the adaptive steps from `h_init` within `[h_min, h_max]`.
     pub fixed_step: Option<f64>,
-    /// the integrator ([`Method`]): a Rosenbrock W-method or an explicit Runge-Kutta method
+    /// the integrator ([`Method`]): a Rosenbrock W-method, an explicit Runge-Kutta method, or the two in turns
+    /// (`Method::Auto`, the default since the fourteenth session, which ignores `fixed_step` and `lock_modes` with
+    /// a warning: a caller that sets either names its method; [`Method::default_for`] gives the default for a
+    /// locking)
     pub method: Method,
     /// Discontinuity locking of the friction laws' branches (Park & Barton 1996, ACM TOMACS 6(2), without their
     /// location of the crossings): the later stages of a step evaluate eq. 9's elements on the branch (slip, or

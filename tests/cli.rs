@@ -388,8 +388,12 @@ fn lock_modes_from_the_flag_or_the_scenario() {
         by_flag.2, "ros2",
         "the default integrator with the branches locked"
     );
+    // locking changes the integration: against ROS2 unlocked, the integrator the locked run takes
+    let ros2 = steps("r", "4.4", &["--integrator", "ros2"]);
+    assert_eq!(ros2.2, "ros2");
     assert_ne!(
-        by_flag, unlocked,
+        (by_flag.0, by_flag.1),
+        (ros2.0, ros2.1),
         "locking changed nothing in 30 m with switches"
     );
     let st = bin()
@@ -399,9 +403,46 @@ fn lock_modes_from_the_flag_or_the_scenario() {
     assert!(!st.status.success(), "both flags at once were accepted");
 }
 
+/// `parameter-study --integrator` reaches its searches and is recorded in `parameter_study.json` with the tolerance
+/// and the locking: bs32 named, and ros2 by default with `--lock-modes` (case 4.4's empty wagon, 0.25/0.2, searched
+/// over 16-18 m/s on 120 m).
+#[test]
+fn parameter_study_takes_the_integrator() {
+    let d = tmp("ps_integrator");
+    let text =
+        String::from_utf8(succeeded(bin().args(["cases", "--print", "4.4"])).stdout).unwrap();
+    let short = text
+        .replace("v_max_m_s = 34.0", "v_max_m_s = 18.0")
+        .replace("distance_m = 300.0", "distance_m = 120.0");
+    assert_ne!(short, text);
+    let case = d.join("c.toml");
+    std::fs::write(&case, short).unwrap();
+    let study = |name: &str, flags: &[&str]| -> serde_json::Value {
+        let out = d.join(name);
+        succeeded(
+            bin()
+                .args(["parameter-study", "--case"])
+                .arg(&case)
+                .args(["--pairs", "0.25/0.2", "--vehicles", "empty"])
+                .args(flags)
+                .arg("--out")
+                .arg(&out),
+        );
+        serde_json::from_str(&std::fs::read_to_string(out.join("parameter_study.json")).unwrap())
+            .unwrap()
+    };
+    let bs32 = study("bs32", &["--integrator", "bs32"]);
+    assert_eq!(bs32["integrator"].as_str(), Some("bs32"), "{bs32}");
+    assert_eq!(bs32["rtol"].as_f64(), Some(1e-3));
+    assert_eq!(bs32["lock_modes"].as_bool(), Some(false));
+    let locked = study("locked", &["--lock-modes"]);
+    assert_eq!(locked["integrator"].as_str(), Some("ros2"), "{locked}");
+    assert_eq!(locked["lock_modes"].as_bool(), Some(true));
+}
+
 /// `critical-speed --rtol` reaches the nonlinear search's runs and is recorded in `critical_speed.json` with the
-/// locking: a looser tolerance takes fewer steps at every speed tried (an error-controlled integration, the same
-/// runs otherwise), the default records the scenario's 1e-3; refused with the linear method and outside (0, 0.1].
+/// locking: a looser tolerance takes fewer steps at every speed tried (ROS2, an error-controlled integration, the
+/// same runs otherwise), the default records the scenario's 1e-3; refused with the linear method and outside (0, 0.1].
 #[test]
 fn critical_speed_takes_the_integrators_tolerance() {
     let d = tmp("cs_rtol");
@@ -411,6 +452,8 @@ fn critical_speed_takes_the_integrators_tolerance() {
             bin()
                 .args(["critical-speed", "4.4", "--method", "nonlinear"])
                 .args(["--v-min", "16", "--v-max", "18", "--v-step", "2"])
+                // ROS2: auto's segments may turn to bs32 at a looser tolerance, which can take more steps
+                .args(["--integrator", "ros2"])
                 .args(flags)
                 .arg("--out")
                 .arg(&out),
@@ -572,6 +615,14 @@ fn the_explicit_integrators_and_their_refusals() {
         (
             vec!["run", "4.2", "--integrator", "auto", "--step-ms", "0.5"],
             "explicit integrators",
+        ),
+        (
+            vec!["parameter-study", "--integrator", "rk4"],
+            "integrator.method",
+        ),
+        (
+            vec!["parameter-study", "--integrator", "auto", "--lock-modes"],
+            "--no-lock-modes",
         ),
     ] {
         let o = bin()

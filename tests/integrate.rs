@@ -994,9 +994,12 @@ fn output_times_and_an_early_end() {
     ] {
         let mut times = Vec::new();
         let mut x = vec![1.0, 0.0];
-        Ros2::new(Options::default())
-            .integrate(&mut osc(), &mut x, 0.0, t1, dt, |t, _, _| times.push(t))
-            .unwrap();
+        Ros2::new(Options {
+            method: Method::Ros2,
+            ..Options::default()
+        })
+        .integrate(&mut osc(), &mut x, 0.0, t1, dt, |t, _, _| times.push(t))
+        .unwrap();
         let mut sum = 0.0;
         for &t in &times {
             assert_eq!(t, sum, "an output off the running sum (t1 {t1}, dt {dt})");
@@ -1011,7 +1014,10 @@ fn output_times_and_an_early_end() {
     }
     let mut seen = Vec::new();
     let mut x = vec![1.0, 0.0];
-    let mut ros2 = Ros2::new(Options::default());
+    let mut ros2 = Ros2::new(Options {
+        method: Method::Ros2,
+        ..Options::default()
+    });
     ros2.integrate_until(&mut osc(), &mut x, 0.0, 1.0, 0.1, |t, _, _| {
         seen.push(t);
         if seen.len() == 4 {

@@ -54,7 +54,8 @@ fn evaluations_do_not_allocate() {
 /// The wagon's right-hand side, Jacobian and the integrator's steps allocate nothing once their buffers exist: a
 /// run continued over 0.2 s (hundreds of steps, Jacobians and factorisations, no output in between) allocates no
 /// more than one over 0.02 s, and no more with an output every millisecond; a refactorisation and a solve of W
-/// allocate nothing.
+/// allocate nothing. The same for ROS2 and the explicit bs32. `auto`, the default, runs the two in segments of
+/// 0.25 s, each with its method's buffers made at its start: it allocates per segment, not per step.
 #[test]
 fn right_hand_side_jacobian_and_steps_do_not_allocate() {
     use threepiece::integrate::{Method, Options, Problem, Ros2};

@@ -153,21 +153,30 @@ fn default_tolerance_agrees_with_a_100_times_tighter_one() {
     // the irregularity starts ahead of the leading wheelset (6 m ahead of the car body centre at t = 0)
     let text = "case = \"tol\"\nspeed_m_s = 20.0\ndistance_m = 12.0\noutput_interval_m = 0.1\n[irregularity]\ntype = \"sinusoidal\"\ncomponent = \"crosslevel\"\namplitude_mm = 10.0\nwavelength_m = 15.0\nstart_m = 10.0\ncycles = 2\n";
     let sc = scenario(text);
+    // the default (auto since the fourteenth session) and ROS2 alone (the default before), each against the same
+    // ROS2 run 100 times tighter
     let o = Options::default();
-    let (a, _) = run(&sc, 12.0, &o);
-    let (b, _) = run(&sc, 12.0, &o.tighter(100.0));
+    let ros2 = Options {
+        method: Method::Ros2,
+        ..o
+    };
+    let (b, _) = run(&sc, 12.0, &ros2.tighter(100.0));
     // stated bound: displacements within 2 % of their range over the run, forces (which carry the
-    // high-frequency content of the stick springs and the contact) within 15 %; measured 0.5 %, 7 % and 11 %
-    for (col, frac, floor) in [
-        ("wheelset_1_y_m", 0.02, 1e-6),
-        ("adapter_1R_flat_N", 0.15, 100.0),
-        ("wheel_1R_Q_N", 0.15, 100.0),
-    ] {
-        let (diff, range) = (largest_difference(&a, &b, col), range_of(&b, col));
-        assert!(
-            diff <= frac * range + floor,
-            "{col}: largest difference {diff:e} over a range of {range:e}"
-        );
+    // high-frequency content of the stick springs and the contact) within 15 %; measured 0.5 %, 7 % and 11 % (ROS2)
+    for opts in [o, ros2] {
+        let (a, _) = run(&sc, 12.0, &opts);
+        for (col, frac, floor) in [
+            ("wheelset_1_y_m", 0.02, 1e-6),
+            ("adapter_1R_flat_N", 0.15, 100.0),
+            ("wheel_1R_Q_N", 0.15, 100.0),
+        ] {
+            let (diff, range) = (largest_difference(&a, &b, col), range_of(&b, col));
+            assert!(
+                diff <= frac * range + floor,
+                "{}: {col}: largest difference {diff:e} over a range of {range:e}",
+                opts.method.name()
+            );
+        }
     }
 }
 
@@ -176,10 +185,12 @@ fn default_tolerance_agrees_with_a_100_times_tighter_one() {
 /// turns) at the default tolerance (a validation against a converged solution, with the same stated bounds).
 #[test]
 fn the_explicit_methods_agree_with_a_tight_run() {
-    use threepiece::integrate::Method;
     let text = "case = \"tol\"\nspeed_m_s = 20.0\ndistance_m = 12.0\noutput_interval_m = 0.1\n[irregularity]\ntype = \"sinusoidal\"\ncomponent = \"crosslevel\"\namplitude_mm = 10.0\nwavelength_m = 15.0\nstart_m = 10.0\ncycles = 2\n";
     let sc = scenario(text);
-    let o = Options::default();
+    let o = Options {
+        method: Method::Ros2,
+        ..Options::default()
+    };
     let (b, _) = run(&sc, 12.0, &o.tighter(100.0));
     for method in [Method::Rk4, Method::Bs32, Method::Auto] {
         let (a, sa) = run(&sc, 12.0, &Options { method, ..o });
@@ -521,7 +532,11 @@ fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
     eprintln!("equilibrium: largest relative difference {worst:.3e}");
     assert!(worst < 1e-6, "equilibrium: {worst:e}");
     let mut x = x0.clone();
-    let opts = Options::default();
+    // ROS2: the integration these checks were measured on (the states visited depend on the integrator)
+    let opts = Options {
+        method: Method::Ros2,
+        ..Options::default()
+    };
     threepiece::integrate::integrate(&mut sys, &mut x, 0.0, 0.6, 1.0, &opts, |_, _, _| {}).unwrap();
     let worst = contact_jacobian_difference(&mut sys, 0.6, &x);
     eprintln!("cross-level: largest relative difference {worst:.3e}");
@@ -539,6 +554,7 @@ fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
     // truncation error below reaches 2.0e-4)
     let opts = Options {
         lock_modes: false,
+        method: Method::Ros2,
         ..Options::default()
     };
     let (mut sys, mut x) = empty_wagon_at_32();

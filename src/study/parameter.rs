@@ -21,6 +21,10 @@ pub struct StudyRow {
 pub struct ParameterStudy {
     pub case: String,
     pub stability: StabilitySettings,
+    /// the searches' integrator settings, as `critical_speed.json` records them
+    pub rtol: f64,
+    pub lock_modes: bool,
+    pub integrator: &'static str,
     pub results: Vec<StudyRow>,
 }
 
@@ -91,6 +95,9 @@ pub fn run(
     Ok(ParameterStudy {
         case: base.case.clone(),
         stability: base.stability,
+        rtol: base.rtol,
+        lock_modes: base.lock_modes,
+        integrator: base.method().name(),
         results,
     })
 }

@@ -624,7 +624,7 @@ impl Sweep {
             let sc = sweep.scenario(c)?;
             sweep.check_variants(c, &sc)?;
             sweep.check_search(c, &sc)?;
-            let h = inputs_hash(&sc);
+            let h = inputs_hash(&sc, sweep.analysis != Analysis::CriticalSpeed);
             sweep.inputs.push(h);
         }
         Ok(sweep)
@@ -894,7 +894,7 @@ impl Sweep {
 /// A hash of what a case computes from, beyond the sweep's fingerprint: the scenario as read, with the contents of
 /// the files it names (vehicle and friction parameters, a measured irregularity). A record made from other inputs (a
 /// parameter file edited since) is run again. Paths are left out, so a moved folder is the same case.
-fn inputs_hash(sc: &Scenario) -> String {
+fn inputs_hash(sc: &Scenario, integrates: bool) -> String {
     let text = format!(
         "{:?}|{:?}|{:?}|{}|{}|{}|{}|{:?}|{:?}|{}|{:?}|{:?}|{:?}",
         sc.params.values,
@@ -917,9 +917,10 @@ fn inputs_hash(sc: &Scenario) -> String {
     } else {
         text
     };
-    // likewise the integrator, when it is not ROS2 (the default before the fourteenth session: a record made with
-    // it then has no integrator in its hash, so that records made today with another integrator are not reused)
-    let text = if sc.method() != crate::integrate::Method::Ros2 {
+    // likewise the integrator of an analysis that integrates, when it is not ROS2 (the default before the fourteenth
+    // session: a record made with it then has no integrator in its hash, so that records made today with another
+    // integrator are not reused; the linear analysis integrates nothing, and its records stay valid)
+    let text = if integrates && sc.method() != crate::integrate::Method::Ros2 {
         format!("{text}|method={}", sc.method().name())
     } else {
         text

@@ -235,10 +235,12 @@ pub struct LockArgs {
     /// lock the friction laws' branches (slip, or stick / static limit) over each step: a step's later stages take
     /// the branches of its start, so that a switch takes effect at the step's end instead of cutting the step (as the
     /// scenario's `[integrator] lock_modes = true`; measured in docs/performance.md; not for `--ramp` at an rtol
-    /// above 5e-4, where the ramp-down loses its hysteresis)
+    /// above 5e-4, where the ramp-down loses its hysteresis). A W-method's option: where no integrator is named
+    /// (`--integrator` or the scenario's `[integrator] method`) it takes ros2 instead of the default auto
     #[arg(long, conflicts_with = "no_lock_modes")]
     pub lock_modes: bool,
-    /// take each element's own branch in every stage, also where the scenario locks them
+    /// take each element's own branch in every stage, also where the scenario locks them (where no integrator is
+    /// named, the default auto then runs instead of ros2)
     #[arg(long)]
     pub no_lock_modes: bool,
 }
@@ -353,7 +355,8 @@ pub struct CriticalArgs {
     #[command(flatten)]
     pub lock: LockArgs,
     /// nonlinear: relative tolerance of the integrator (default: the scenario's, 1e-3). 2e-3 searches case 4.4 in
-    /// about 0.4 of the time; its onsets then move within their spread over tolerances (docs/performance.md)
+    /// about 0.7 of the time with the default auto (0.4 with ros2); its onsets then move within their spread over
+    /// tolerances (docs/performance.md)
     #[arg(long)]
     pub rtol: Option<f64>,
     /// nonlinear: the runs' integrator (`ros2`, `ros34pw2`, `bs32` or `auto`, as `run --integrator`; rk4 is
@@ -381,6 +384,11 @@ pub struct StudyArgs {
     pub vehicles: String,
     #[command(flatten)]
     pub lock: LockArgs,
+    /// the searches' integrator (`ros2`, `ros34pw2`, `bs32` or `auto`, as `critical-speed --integrator`; rk4 is
+    /// refused for a search; default the scenario's `[integrator] method`, else auto, or ros2 where the friction
+    /// branches are locked)
+    #[arg(long)]
+    pub integrator: Option<threepiece::integrate::Method>,
     /// output folder
     #[arg(long, default_value = "out/parameter_study")]
     pub out: PathBuf,

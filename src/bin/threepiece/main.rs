@@ -327,6 +327,9 @@ fn parameter_study(a: &StudyArgs) -> Result<()> {
     let pairs = parse_pairs(&a.pairs)?;
     let mut base = Scenario::load(&a.case)?;
     base.lock_modes = a.lock.apply(base.lock_modes);
+    if let Some(m) = a.integrator {
+        base.method = Some(m);
+    }
     no_lock_with_explicit(base.method(), base.lock_modes)?;
     let vehicles: Vec<String> = a
         .vehicles
