@@ -129,40 +129,39 @@ fn main() {
         method: Method::Bs32,
         ..opts
     };
-    let (mut walls, mut walls_ros2, mut walls_locked, mut walls_bs32) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut last, mut last_ros2, mut last_locked, mut last_bs32) = (None, None, None, None);
+    let variants = [
+        ("", opts),
+        ("_ros2", ros2),
+        ("_locked", locked),
+        ("_bs32", bs32),
+    ];
+    let mut walls = vec![Vec::new(); variants.len()];
+    let mut last = vec![None; variants.len()];
     for _ in 0..3 {
-        for (o, w, l) in [
-            (&opts, &mut walls, &mut last),
-            (&ros2, &mut walls_ros2, &mut last_ros2),
-            (&locked, &mut walls_locked, &mut last_locked),
-            (&bs32, &mut walls_bs32, &mut last_bs32),
-        ] {
+        for (i, (_, o)) in variants.iter().enumerate() {
             let (_, s) = run_variant(&sc, pair, &table, sc.distance, o, None)
                 .map_err(|e| e.2)
                 .unwrap();
-            w.push(s.wall_time_s);
-            *l = Some(s);
+            walls[i].push(s.wall_time_s);
+            last[i] = Some(s);
         }
     }
     let simulated = sc.distance / sc.speed;
-    // (`_auto`: the default's lines again, under the name they had while ROS2 was the default)
-    for (name, w, s) in [
-        ("", walls.clone(), last.clone()),
-        ("_ros2", walls_ros2, last_ros2),
-        ("_locked", walls_locked, last_locked),
-        ("_bs32", walls_bs32, last_bs32),
-        ("_auto", walls, last),
-    ] {
+    for (((name, _), w), s) in variants.iter().zip(walls).zip(last) {
         let s = s.unwrap();
         let wall = median(w);
-        println!("case_4_2{name}_wall_s_median,{wall:.3}");
-        println!("case_4_2{name}_real_time_factor,{:.2}", simulated / wall);
-        println!(
-            "case_4_2{name}_counts,steps {},rejected {},rhs {},jacobians {},factorisations {}",
-            s.steps, s.rejected_steps, s.rhs_evaluations, s.jacobian_evaluations, s.factorisations
-        );
+        for name in line_names(name) {
+            println!("case_4_2{name}_wall_s_median,{wall:.3}");
+            println!("case_4_2{name}_real_time_factor,{:.2}", simulated / wall);
+            println!(
+                "case_4_2{name}_counts,steps {},rejected {},rhs {},jacobians {},factorisations {}",
+                s.steps,
+                s.rejected_steps,
+                s.rhs_evaluations,
+                s.jacobian_evaluations,
+                s.factorisations
+            );
+        }
     }
     // accuracy: the default tolerance against 10x tighter over 200 m and 100x tighter over the first 40 m (the
     // 100x run costs about 400,000 steps per simulated second)
@@ -174,13 +173,7 @@ fn main() {
             .map_err(|e| e.2)
             .unwrap();
         // the default and the locked branches, each against the same (unlocked) tight run
-        for (name, o) in [
-            ("", &opts),
-            ("_ros2", &ros2),
-            ("_locked", &locked),
-            ("_bs32", &bs32),
-            ("_auto", &opts),
-        ] {
+        for (name, o) in &variants {
             let (a, _) = run_variant(&sc, pair, &table, d, o, None)
                 .map_err(|e| e.2)
                 .unwrap();
@@ -197,24 +190,26 @@ fn main() {
             let (dy, sy) = diff("wheelset_1_y_m");
             let (df, sf) = diff("adapter_1R_flong_N");
             let (dq, sq) = diff("wheel_1R_Q_N");
-            println!(
+            // the adapters' state fractions, the largest difference over the 8 adapters, in percentage points
+            let (worst, slip_max) = state_fractions(&a, &b);
+            for name in line_names(name) {
+                println!(
             "accuracy_{d}m_vs_{factor}x_tighter{name},wheelset_1_y_max_diff_mm,{:.4},of_max_mm,{:.3}",
             1e3 * dy,
             1e3 * sy
         );
-            println!("accuracy_{d}m_vs_{factor}x_tighter{name},adapter_1R_flong_max_diff_N,{df:.1},of_max_N,{sf:.1}");
-            println!(
+                println!("accuracy_{d}m_vs_{factor}x_tighter{name},adapter_1R_flong_max_diff_N,{df:.1},of_max_N,{sf:.1}");
+                println!(
             "accuracy_{d}m_vs_{factor}x_tighter{name},wheel_1R_Q_max_diff_N,{dq:.1},of_max_N,{sq:.1}"
         );
-            // the adapters' state fractions, the largest difference over the 8 adapters, in percentage points
-            let (worst, slip_max) = state_fractions(&a, &b);
-            println!(
+                println!(
             "accuracy_{d}m_vs_{factor}x_tighter{name},adapter_state_fraction_max_diff_pct,stick,{:.2},static_limit,{:.2},slip,{:.2},of_largest_not_stuck_pct,{:.2}",
             100.0 * worst[0],
             100.0 * worst[1],
             100.0 * worst[2],
             100.0 * slip_max
         );
+            }
         }
         println!(
             "tight_run_{d}m_{factor}x,wall_s,{:.2},steps,{}",
@@ -228,13 +223,7 @@ fn main() {
     let (b, _) = run_variant(&sc1, pair1, &table, 120.0, &ros2.tighter(10.0), None)
         .map_err(|e| e.2)
         .unwrap();
-    for (name, o) in [
-        ("", &opts),
-        ("_ros2", &ros2),
-        ("_locked", &locked),
-        ("_bs32", &bs32),
-        ("_auto", &opts),
-    ] {
+    for (name, o) in &variants {
         let (a, _) = run_variant(&sc1, pair1, &table, 120.0, o, None)
             .map_err(|e| e.2)
             .unwrap();
@@ -245,19 +234,36 @@ fn main() {
                 .zip(&y)
                 .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()))
         };
-        println!(
-            "accuracy_case_4_1_0.25_0.2_120m_vs_10x_tighter{name},wheelset_1_y_max_diff_mm,{:.4},adapter_1R_flong_max_diff_N,{:.1},wheel_1R_Q_max_diff_N,{:.1}",
-            1e3 * diff("wheelset_1_y_m"),
+        let (dy, df, dq) = (
+            diff("wheelset_1_y_m"),
             diff("adapter_1R_flong_N"),
-            diff("wheel_1R_Q_N")
+            diff("wheel_1R_Q_N"),
         );
         let (worst, moving) = state_fractions(&a, &b);
-        println!(
+        for name in line_names(name) {
+            println!(
+            "accuracy_case_4_1_0.25_0.2_120m_vs_10x_tighter{name},wheelset_1_y_max_diff_mm,{:.4},adapter_1R_flong_max_diff_N,{:.1},wheel_1R_Q_max_diff_N,{:.1}",
+            1e3 * dy,
+            df,
+            dq
+        );
+            println!(
             "accuracy_case_4_1_0.25_0.2_120m_vs_10x_tighter{name},adapter_state_fraction_max_diff_pct,stick,{:.2},static_limit,{:.2},slip,{:.2},of_largest_not_stuck_pct,{:.2}",
             100.0 * worst[0],
             100.0 * worst[1],
             100.0 * worst[2],
             100.0 * moving
         );
+        }
+    }
+}
+
+/// The names a variant's lines are printed under: the default's also as `_auto`, the name they had while ROS2 was
+/// the default (its runs are the default's, not run again).
+fn line_names(name: &str) -> Vec<&str> {
+    if name.is_empty() {
+        vec!["", "_auto"]
+    } else {
+        vec![name]
     }
 }

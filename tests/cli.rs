@@ -13,6 +13,17 @@ fn succeeded(cmd: &mut Command) -> std::process::Output {
     o
 }
 
+/// A JSON output file, failing the test with its path when it cannot be read or parsed.
+fn read_json(path: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// A built-in case printed as a scenario file (`threepiece cases --print NAME`).
+fn printed_case(name: &str) -> String {
+    String::from_utf8(succeeded(bin().args(["cases", "--print", name])).stdout).unwrap()
+}
+
 fn tmp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("threepiece-cli-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -366,11 +377,7 @@ fn lock_modes_from_the_flag_or_the_scenario() {
                 .arg("--out")
                 .arg(&out),
         );
-        let s: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(out.join("mu_0.4_0.3_v23").join("summary.json"))
-                .unwrap_or_else(|e| panic!("{name}: {e}")),
-        )
-        .unwrap();
+        let s = read_json(&out.join("mu_0.4_0.3_v23").join("summary.json"));
         (
             s["steps"].as_u64().unwrap(),
             s["rejected_steps"].as_u64().unwrap(),
@@ -409,8 +416,7 @@ fn lock_modes_from_the_flag_or_the_scenario() {
 #[test]
 fn parameter_study_takes_the_integrator() {
     let d = tmp("ps_integrator");
-    let text =
-        String::from_utf8(succeeded(bin().args(["cases", "--print", "4.4"])).stdout).unwrap();
+    let text = printed_case("4.4");
     let short = text
         .replace("v_max_m_s = 34.0", "v_max_m_s = 18.0")
         .replace("distance_m = 300.0", "distance_m = 120.0");
@@ -428,8 +434,7 @@ fn parameter_study_takes_the_integrator() {
                 .arg("--out")
                 .arg(&out),
         );
-        serde_json::from_str(&std::fs::read_to_string(out.join("parameter_study.json")).unwrap())
-            .unwrap()
+        read_json(&out.join("parameter_study.json"))
     };
     let bs32 = study("bs32", &["--integrator", "bs32"]);
     assert_eq!(bs32["integrator"].as_str(), Some("bs32"), "{bs32}");
@@ -458,8 +463,7 @@ fn critical_speed_takes_the_integrators_tolerance() {
                 .arg("--out")
                 .arg(&out),
         );
-        serde_json::from_str(&std::fs::read_to_string(out.join("critical_speed.json")).unwrap())
-            .unwrap()
+        read_json(&out.join("critical_speed.json"))
     };
     let steps = |j: &serde_json::Value| -> Vec<(f64, u64)> {
         j["runs"]
@@ -513,9 +517,8 @@ fn critical_speed_takes_the_integrators_tolerance() {
 #[test]
 fn the_explicit_integrators_and_their_refusals() {
     let d = tmp("explicit");
-    let summary = |out: &std::path::Path| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
-    };
+    let summary =
+        |out: &std::path::Path| -> serde_json::Value { read_json(&out.join("summary.json")) };
     // rk4 at a given fixed step: exactly distance / speed / step steps, none rejected, no factorisation
     let out = d.join("rk4");
     succeeded(
@@ -536,8 +539,7 @@ fn the_explicit_integrators_and_their_refusals() {
     assert_eq!(s["fixed_step_ms"].as_f64(), Some(0.25));
     // bs32 chosen by the scenario: error-controlled, no factorisation
     let sc = d.join("bs32.toml");
-    let text =
-        String::from_utf8(succeeded(bin().args(["cases", "--print", "4.2"])).stdout).unwrap();
+    let text = printed_case("4.2");
     std::fs::write(&sc, format!("{text}\n[integrator]\nmethod = \"bs32\"\n")).unwrap();
     let out = d.join("bs32");
     succeeded(
@@ -683,8 +685,6 @@ fn the_explicit_integrators_and_their_refusals() {
             .args(["--v-min", "16", "--v-max", "18", "--v-step", "2", "--out"])
             .arg(&out),
     );
-    let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("critical_speed.json")).unwrap())
-            .unwrap();
+    let j = read_json(&out.join("critical_speed.json"));
     assert_eq!(j["integrator"].as_str(), Some("bs32"));
 }

@@ -7,6 +7,14 @@ use threepiece::scenario::Scenario;
 use threepiece::simulate::{self, History};
 use threepiece::track::{Section, Track};
 
+/// The default options with ROS2 alone, the W-method (the default before the fourteenth session; auto since).
+fn ros2() -> Options {
+    Options {
+        method: Method::Ros2,
+        ..Options::default()
+    }
+}
+
 fn table() -> threepiece::contact::table::ContactTable {
     simulate::default_table(0.425).unwrap()
 }
@@ -156,10 +164,7 @@ fn default_tolerance_agrees_with_a_100_times_tighter_one() {
     // the default (auto since the fourteenth session) and ROS2 alone (the default before), each against the same
     // ROS2 run 100 times tighter
     let o = Options::default();
-    let ros2 = Options {
-        method: Method::Ros2,
-        ..o
-    };
+    let ros2 = ros2();
     let (b, _) = run(&sc, 12.0, &ros2.tighter(100.0));
     // stated bound: displacements within 2 % of their range over the run, forces (which carry the
     // high-frequency content of the stick springs and the contact) within 15 %; measured 0.5 %, 7 % and 11 % (ROS2)
@@ -187,10 +192,7 @@ fn default_tolerance_agrees_with_a_100_times_tighter_one() {
 fn the_explicit_methods_agree_with_a_tight_run() {
     let text = "case = \"tol\"\nspeed_m_s = 20.0\ndistance_m = 12.0\noutput_interval_m = 0.1\n[irregularity]\ntype = \"sinusoidal\"\ncomponent = \"crosslevel\"\namplitude_mm = 10.0\nwavelength_m = 15.0\nstart_m = 10.0\ncycles = 2\n";
     let sc = scenario(text);
-    let o = Options {
-        method: Method::Ros2,
-        ..Options::default()
-    };
+    let o = ros2();
     let (b, _) = run(&sc, 12.0, &o.tighter(100.0));
     for method in [Method::Rk4, Method::Bs32, Method::Auto] {
         let (a, sa) = run(&sc, 12.0, &Options { method, ..o });
@@ -533,10 +535,7 @@ fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
     assert!(worst < 1e-6, "equilibrium: {worst:e}");
     let mut x = x0.clone();
     // ROS2: the integration these checks were measured on (the states visited depend on the integrator)
-    let opts = Options {
-        method: Method::Ros2,
-        ..Options::default()
-    };
+    let opts = ros2();
     threepiece::integrate::integrate(&mut sys, &mut x, 0.0, 0.6, 1.0, &opts, |_, _, _| {}).unwrap();
     let worst = contact_jacobian_difference(&mut sys, 0.6, &x);
     eprintln!("cross-level: largest relative difference {worst:.3e}");
@@ -554,8 +553,7 @@ fn contact_jacobian_by_the_chain_rule_equals_its_differences() {
     // truncation error below reaches 2.0e-4)
     let opts = Options {
         lock_modes: false,
-        method: Method::Ros2,
-        ..Options::default()
+        ..ros2()
     };
     let (mut sys, mut x) = empty_wagon_at_32();
     let mut worst_hunting = 0.0f64;
@@ -1025,10 +1023,7 @@ fn a_yaw_table_is_the_plain_table_at_zero_yaw() {
     let go = |sc: &Scenario, t: &threepiece::contact::table::ContactTable| {
         // ROS2: with auto, the default, the two runs' round-off differences grew to 0.08 N in an adapter's force
         // over the 10 m (measured when auto became the default), beyond this test's 1e-9 of 1 kN
-        let ros2 = Options {
-            method: Method::Ros2,
-            ..Options::default()
-        };
+        let ros2 = ros2();
         simulate::run_variant(sc, sc.adapter_pairs[0], t, 10.0, &ros2, None)
             .map_err(|e| e.2)
             .unwrap()
@@ -1127,10 +1122,7 @@ fn range_of(h: &History, col: &str) -> f64 {
 fn locked_branches_change_nothing_without_a_switch() {
     let sc = scenario("case = \"still\"\nspeed_m_s = 20.0\ndistance_m = 20.0\n");
     // ROS2: locking is an option of the W-methods (auto, the default, ignores it)
-    let unlocked = Options {
-        method: Method::Ros2,
-        ..Options::default()
-    };
+    let unlocked = ros2();
     let locked = Options {
         lock_modes: true,
         ..unlocked
@@ -1159,10 +1151,7 @@ fn locked_branches_converge_to_the_unlocked_solution() {
             .unwrap()
     };
     // ROS2: locking is an option of the W-methods (auto, the default, ignores it)
-    let unlocked = Options {
-        method: Method::Ros2,
-        ..Options::default()
-    };
+    let unlocked = ros2();
     let locked = Options {
         lock_modes: true,
         ..unlocked

@@ -237,16 +237,14 @@ fn check_speed_range(v_min: f64, v_max: f64, step: Option<f64>, tol: Option<f64>
 
 fn critical_speed(a: &CriticalArgs) -> Result<()> {
     let mut sc = Scenario::load(&a.case)?;
-    sc.lock_modes = a.lock.apply(sc.lock_modes);
     if let Some(m) = a.integrator {
         anyhow::ensure!(
             a.method == Method::Nonlinear,
             "--integrator {}: the integrator applies to --method nonlinear (the linear method integrates nothing)",
             m.name()
         );
-        sc.method = Some(m);
     }
-    no_lock_with_explicit(sc.method(), sc.lock_modes)?;
+    integrator_args(&mut sc, &a.lock, a.integrator)?;
     if let Some(rtol) = a.rtol {
         anyhow::ensure!(
             a.method == Method::Nonlinear,
@@ -326,11 +324,7 @@ fn critical_speed(a: &CriticalArgs) -> Result<()> {
 fn parameter_study(a: &StudyArgs) -> Result<()> {
     let pairs = parse_pairs(&a.pairs)?;
     let mut base = Scenario::load(&a.case)?;
-    base.lock_modes = a.lock.apply(base.lock_modes);
-    if let Some(m) = a.integrator {
-        base.method = Some(m);
-    }
-    no_lock_with_explicit(base.method(), base.lock_modes)?;
+    integrator_args(&mut base, &a.lock, a.integrator)?;
     let vehicles: Vec<String> = a
         .vehicles
         .split(',')
@@ -356,6 +350,20 @@ fn checked_rtol(rtol: f64) -> Result<f64> {
     Ok(rtol)
 }
 
+/// The command line's locking and integrator over the scenario's (`Scenario::method` then gives the default for
+/// that locking: auto, or ros2 where it locks), refusing the locking with an explicit method.
+fn integrator_args(
+    sc: &mut Scenario,
+    lock: &LockArgs,
+    integrator: Option<threepiece::integrate::Method>,
+) -> Result<()> {
+    sc.lock_modes = lock.apply(sc.lock_modes);
+    if integrator.is_some() {
+        sc.method = integrator;
+    }
+    no_lock_with_explicit(sc.method(), sc.lock_modes)
+}
+
 /// Refuses the friction branches' locking with an explicit integrator, which evaluates each stage's own.
 fn no_lock_with_explicit(method: threepiece::integrate::Method, lock: bool) -> Result<()> {
     anyhow::ensure!(
@@ -369,11 +377,10 @@ fn no_lock_with_explicit(method: threepiece::integrate::Method, lock: bool) -> R
 }
 
 /// The explicit integrators' settings (`--integrator rk4|bs32`, `--step-ms`), and the refusal of the settings that
-/// do not apply to the chosen integrator.
+/// do not apply to the chosen integrator (the locking's: [`integrator_args`]).
 fn explicit_options(a: &RunArgs, opts: &mut threepiece::integrate::Options) -> Result<()> {
     let method = opts.method;
     let name = method.name();
-    no_lock_with_explicit(method, opts.lock_modes)?;
     if !method.is_explicit() {
         anyhow::ensure!(
             a.step_ms.is_none(),
@@ -413,7 +420,7 @@ fn explicit_options(a: &RunArgs, opts: &mut threepiece::integrate::Options) -> R
 }
 
 fn run_case(a: &RunArgs) -> Result<()> {
-    let sc = Scenario::load(&a.case)?;
+    let mut sc = Scenario::load(&a.case)?;
     // the distance is checked by the study (`study::run::run`), before anything is built
     let distance = a.distance_m.unwrap_or(sc.distance);
     let rtol = checked_rtol(a.rtol.unwrap_or(sc.rtol))?;
@@ -423,12 +430,9 @@ fn run_case(a: &RunArgs) -> Result<()> {
         opts.jac_age_max = a;
     }
     opts.energy_norm = a.energy_norm;
-    opts.lock_modes = a.lock.apply(sc.lock_modes);
-    // the default integrator for the locking the command line asks for (ros2 where it locks, else auto)
-    opts.method = a
-        .integrator
-        .or(sc.method)
-        .unwrap_or(threepiece::integrate::Method::default_for(opts.lock_modes));
+    integrator_args(&mut sc, &a.lock, a.integrator)?;
+    opts.lock_modes = sc.lock_modes;
+    opts.method = sc.method();
     explicit_options(a, &mut opts)?;
     let settings = study::run::RunSettings {
         distance_m: distance,
